@@ -1,0 +1,1 @@
+"""tmm_prob.assist (see its modules)."""

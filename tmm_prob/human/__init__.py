@@ -1,0 +1,1 @@
+"""tmm_prob.human (see its modules)."""

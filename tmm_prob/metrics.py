@@ -1,0 +1,415 @@
+"""Figures of merit: SMCC, GOSPA, calibration, expected SMCC, change detection.
+
+SMCC — Summed Minimum Cost by Class (Kolb et al., section V)::
+
+    SMCC(A, B) = Σ_c minCost(A_c, B_c)
+
+``minCost`` is the optimal (Hungarian) assignment cost between the locations
+of class ``c`` in A and in B, with Euclidean distance; objects within a class
+are interchangeable.  The paper reports it divided by the number of objects
+(:func:`smcc_per_object`, metres per object).
+
+The probabilistic figures need correspondences between an estimate and the
+truth.  Object ids are persistent (the object set is fixed and β_initial is
+given), so they match by id by default; ``match="class"`` instead uses the
+SMCC assignment within each class, which forgives swapped instances.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.stats import chi2
+
+from .belief import BeliefState, ObjectBelief
+from .errors import InputTypeError, ValidationError
+
+__all__ = [
+    "smcc",
+    "smcc_per_object",
+    "class_assignment",
+    "gospa",
+    "GospaResult",
+    "coverage",
+    "nees",
+    "nll",
+    "calibration_curve",
+    "expected_smcc",
+    "detection_scores",
+    "DetectionScores",
+]
+
+
+def _check_beliefs(a: BeliefState, b: BeliefState) -> None:
+    for name, x in (("a", a), ("b", b)):
+        if not isinstance(x, BeliefState):
+            raise InputTypeError(f"{name} must be a BeliefState, got {type(x).__name__}")
+
+
+def _check_dims(dims: int) -> int:
+    if dims not in (2, 3):
+        raise ValidationError(f"dims must be 2 or 3, got {dims!r}")
+    return dims
+
+
+def _class_groups(belief: BeliefState, positions: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Indices of the objects of each class."""
+    groups: dict[str, list[int]] = {}
+    for k, cls in enumerate(belief.class_labels()):
+        groups.setdefault(cls, []).append(k)
+    return {c: np.array(v) for c, v in groups.items()}
+
+
+def _pair_costs(
+    pa: np.ndarray, pb: np.ndarray, ga: dict[str, np.ndarray], gb: dict[str, np.ndarray], dims: int,
+    unmatched_cost: float | None,
+) -> tuple[float, int]:
+    """Σ over classes of the min-cost assignment; returns (total, n_unmatched)."""
+    total = 0.0
+    n_unmatched = 0
+    for cls in dict.fromkeys([*ga, *gb]):
+        ia = ga.get(cls, np.zeros(0, dtype=int))
+        ib = gb.get(cls, np.zeros(0, dtype=int))
+        if len(ia) != len(ib) and unmatched_cost is None:
+            raise ValidationError(
+                f"class {cls!r} has {len(ia)} objects in a and {len(ib)} in b; "
+                "pass unmatched_cost=<metres per unmatched object> to score unequal sets"
+            )
+        if len(ia) and len(ib):
+            if len(ia) == 1 and len(ib) == 1:
+                total += float(np.linalg.norm(pa[ia[0], :dims] - pb[ib[0], :dims]))
+            else:
+                cost = np.linalg.norm(pa[ia, None, :dims] - pb[None, ib, :dims], axis=2)
+                r, c = linear_sum_assignment(cost)
+                total += float(cost[r, c].sum())
+        extra = abs(len(ia) - len(ib))
+        if extra:
+            n_unmatched += extra
+            total += extra * float(unmatched_cost)  # type: ignore[arg-type]
+    return total, n_unmatched
+
+
+def smcc(a: BeliefState, b: BeliefState, dims: int = 3, unmatched_cost: float | None = None) -> float:
+    """Summed Minimum Cost by Class between two belief states, metres.
+
+    Parameters
+    ----------
+    a, b : BeliefState
+        The two states (their point estimates ``mean`` are compared).
+    dims : {3, 2}
+        3-D distance, or floor-plane (x, y) distance.
+    unmatched_cost : float, optional
+        Metres charged per object left unmatched when a class is present on one
+        side only or has unequal counts.  By default such input raises.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValidationError
+        On unequal class counts without ``unmatched_cost``, or a bad ``dims``.
+    """
+    _check_beliefs(a, b)
+    dims = _check_dims(dims)
+    if unmatched_cost is not None and not (np.isfinite(unmatched_cost) and unmatched_cost >= 0):
+        raise ValidationError(f"unmatched_cost must be finite and >= 0, got {unmatched_cost!r}")
+    total, _ = _pair_costs(a.positions(), b.positions(), _class_groups(a), _class_groups(b), dims, unmatched_cost)
+    return total
+
+
+def smcc_per_object(a: BeliefState, b: BeliefState, dims: int = 3, unmatched_cost: float | None = None) -> float:
+    """:func:`smcc` divided by the number of objects (the larger side): metres per object, the paper's unit."""
+    n = max(len(a), len(b))
+    if n == 0:
+        raise ValidationError("smcc_per_object needs at least one object, got two empty beliefs")
+    return smcc(a, b, dims=dims, unmatched_cost=unmatched_cost) / n
+
+
+def class_assignment(a: BeliefState, b: BeliefState, dims: int = 3) -> dict[str, str]:
+    """The SMCC correspondence: for each id in ``a``, the id in ``b`` it is matched to (within its class)."""
+    _check_beliefs(a, b)
+    dims = _check_dims(dims)
+    pa, pb = a.positions(), b.positions()
+    ga, gb = _class_groups(a), _class_groups(b)
+    ids_a, ids_b = a.ids, b.ids
+    out: dict[str, str] = {}
+    for cls, ia in ga.items():
+        ib = gb.get(cls)
+        if ib is None:
+            continue
+        cost = np.linalg.norm(pa[ia, None, :dims] - pb[None, ib, :dims], axis=2)
+        r, c = linear_sum_assignment(cost)
+        out.update({ids_a[ia[i]]: ids_b[ib[j]] for i, j in zip(r, c)})
+    return out
+
+
+@dataclass(frozen=True)
+class GospaResult:
+    """GOSPA and its decomposition.
+
+    ``total = (localisation + missed + false) ** (1 / p)``; the three parts
+    are the p-th-power contributions (localisation: Σ dᵖ over assigned pairs;
+    missed / false: cᵖ/2 per missed truth / false estimate).
+    """
+
+    total: float
+    localisation: float
+    missed: float
+    false: float
+    n_assigned: int
+    n_missed: int
+    n_false: int
+
+
+def gospa(estimate: BeliefState, truth: BeliefState, c: float = 1.0, p: float = 2.0, dims: int = 3) -> GospaResult:
+    """Generalised optimal sub-pattern assignment metric (α = 2), assignments within each class.
+
+    Parameters
+    ----------
+    estimate, truth : BeliefState
+        Sets of any sizes.
+    c : float
+        Cut-off distance, metres: a pair farther apart than ``c`` counts as one
+        missed and one false object.
+    p : float
+        Order, >= 1.
+    dims : {3, 2}
+
+    References
+    ----------
+    A. S. Rahmathullah, Á. F. García-Fernández, L. Svensson, "Generalized
+    optimal sub-pattern assignment metric", FUSION 2017.
+    """
+    _check_beliefs(estimate, truth)
+    dims = _check_dims(dims)
+    if not (np.isfinite(c) and c > 0):
+        raise ValidationError(f"c must be finite and > 0, got {c!r}")
+    if not (np.isfinite(p) and p >= 1):
+        raise ValidationError(f"p must be finite and >= 1, got {p!r}")
+    pe, pt = estimate.positions(), truth.positions()
+    ge, gt = _class_groups(estimate), _class_groups(truth)
+    loc = 0.0
+    n_assigned = n_missed = n_false = 0
+    for cls in dict.fromkeys([*ge, *gt]):
+        ie = ge.get(cls, np.zeros(0, dtype=int))
+        it = gt.get(cls, np.zeros(0, dtype=int))
+        assigned = 0
+        if len(ie) and len(it):
+            d = np.linalg.norm(pe[ie, None, :dims] - pt[None, it, :dims], axis=2)
+            cost = np.minimum(d, c) ** p
+            r, k = linear_sum_assignment(cost)
+            keep = d[r, k] < c
+            loc += float((d[r, k][keep] ** p).sum())
+            assigned = int(keep.sum())
+        n_assigned += assigned
+        n_false += len(ie) - assigned
+        n_missed += len(it) - assigned
+    half = c**p / 2.0
+    missed, false = half * n_missed, half * n_false
+    total = (loc + missed + false) ** (1.0 / p)
+    return GospaResult(total, loc, missed, false, n_assigned, n_missed, n_false)
+
+
+# --------------------------------------------------------------------------
+# Calibration
+# --------------------------------------------------------------------------
+def _pairs(estimate: BeliefState, truth: BeliefState, match: str) -> list[tuple[ObjectBelief, np.ndarray]]:
+    _check_beliefs(estimate, truth)
+    if match == "id":
+        return [(o, truth[o.id].mean) for o in estimate.objects() if o.id in truth]
+    if match == "class":
+        m = class_assignment(estimate, truth)
+        return [(estimate[i], truth[j].mean) for i, j in m.items()]
+    raise ValidationError(f"match must be 'id' or 'class', got {match!r}")
+
+
+def _mixture_arrays(obj: ObjectBelief) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    comps = [c for c in obj.mixture() if c.weight > 0]
+    if any(c.cov is None for c in comps):
+        return None
+    w = np.array([c.weight for c in comps])
+    return w / w.sum(), np.array([c.mean for c in comps]), np.array([c.cov for c in comps])
+
+
+def _log_density(x: np.ndarray, w: np.ndarray, mu: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """Log density of a Gaussian mixture at points x (N, 3)."""
+    x = np.atleast_2d(x)
+    d = x[:, None, :] - mu[None]
+    inv = np.linalg.inv(cov)
+    m2 = np.einsum("nki,kij,nkj->nk", d, inv, d)
+    _, logdet = np.linalg.slogdet(cov)
+    logp = np.log(w)[None] - 0.5 * (m2 + logdet[None] + 3 * np.log(2 * np.pi))
+    top = logp.max(axis=1, keepdims=True)
+    return (top + np.log(np.exp(logp - top).sum(axis=1, keepdims=True)))[:, 0]
+
+
+def _hpd_level(obj: ObjectBelief, x: np.ndarray, rng: np.random.Generator, n_samples: int) -> float | None:
+    """Mass of the smallest region of highest density that contains x (0 at the mode, → 1 far away)."""
+    arr = _mixture_arrays(obj)
+    if arr is None:
+        return None
+    w, mu, cov = arr
+    if len(w) == 1:
+        d = x - mu[0]
+        return float(chi2.cdf(d @ np.linalg.solve(cov[0], d), df=3))
+    k = rng.choice(len(w), size=n_samples, p=w)
+    samples = mu[k] + np.einsum("nij,nj->ni", np.linalg.cholesky(cov[k]), rng.standard_normal((n_samples, 3)))
+    return float(np.mean(_log_density(samples, w, mu, cov) >= _log_density(x, w, mu, cov)[0]))
+
+
+def coverage(
+    estimate: BeliefState,
+    truth: BeliefState,
+    level: float = 0.95,
+    match: Literal["id", "class"] = "id",
+    rng: np.random.Generator | None = None,
+    n_samples: int = 2000,
+    statuses: tuple[str, ...] = ("tracked", "missing"),
+) -> float:
+    """Fraction of objects whose true position lies inside their ``level`` credible region.
+
+    For a Gaussian belief the region is the ellipsoid ``d² <= χ²₃(level)``; for
+    a mixture it is the highest-density region of the whole mixture (Monte
+    Carlo, ``n_samples`` draws from ``rng``).  Objects without a covariance
+    and objects whose status is not in ``statuses`` are left out.  NaN when no
+    object qualifies.
+    """
+    if not 0.0 < level < 1.0:
+        raise ValidationError(f"level must be in (0, 1), got {level!r}")
+    rng = np.random.default_rng(0) if rng is None else rng
+    levels = [
+        _hpd_level(o, x, rng, n_samples) for o, x in _pairs(estimate, truth, match) if o.status in statuses
+    ]
+    levels = [v for v in levels if v is not None]
+    return float(np.mean(np.array(levels) <= level)) if levels else float("nan")
+
+
+def calibration_curve(
+    estimate: BeliefState | list[BeliefState],
+    truth: BeliefState | list[BeliefState],
+    levels: np.ndarray | None = None,
+    match: Literal["id", "class"] = "id",
+    rng: np.random.Generator | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nominal vs observed coverage, pooled over one or several (estimate, truth) pairs.
+
+    Returns
+    -------
+    nominal, observed : ndarray, shape (L,)
+    """
+    levels = np.linspace(0.05, 0.95, 19) if levels is None else np.asarray(levels, dtype=float)
+    ests = estimate if isinstance(estimate, list) else [estimate]
+    truths = truth if isinstance(truth, list) else [truth]
+    if len(ests) != len(truths):
+        raise ValidationError(f"estimate and truth lists must have equal length, got {len(ests)} and {len(truths)}")
+    rng = np.random.default_rng(0) if rng is None else rng
+    hpd = [
+        v
+        for e, t in zip(ests, truths)
+        for o, x in _pairs(e, t, match)
+        if (v := _hpd_level(o, x, rng, 2000)) is not None
+    ]
+    if not hpd:
+        return levels, np.full_like(levels, np.nan)
+    hpd_arr = np.array(hpd)
+    return levels, np.array([np.mean(hpd_arr <= lv) for lv in levels])
+
+
+def nees(estimate: BeliefState, truth: BeliefState, match: Literal["id", "class"] = "id") -> float:
+    """Mean normalised estimation error squared over objects with a covariance (3 when consistent).
+
+    Uses each object's point estimate ``(mean, cov)``.  NaN when no object has a covariance.
+    """
+    vals = [
+        float((x - o.mean) @ np.linalg.solve(o.cov, x - o.mean))
+        for o, x in _pairs(estimate, truth, match)
+        if o.cov is not None
+    ]
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def nll(estimate: BeliefState, truth: BeliefState, match: Literal["id", "class"] = "id") -> float:
+    """Mean negative log-likelihood of the true positions under each object's (mixture) belief, nats."""
+    vals = []
+    for o, x in _pairs(estimate, truth, match):
+        arr = _mixture_arrays(o)
+        if arr is not None:
+            vals.append(-float(_log_density(x, *arr)[0]))
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def expected_smcc(
+    estimate: BeliefState,
+    truth: BeliefState,
+    n_samples: int = 200,
+    rng: np.random.Generator | None = None,
+    dims: int = 3,
+    per_object: bool = True,
+) -> tuple[float, float]:
+    """SMCC with uncertainty: mean and standard deviation of SMCC(sample, truth) under the belief.
+
+    Each sample draws every object's position from its (mixture) belief;
+    objects without a covariance stay at their mean.
+
+    Returns
+    -------
+    mean, std : float
+        Metres (per object when ``per_object``).
+    """
+    _check_beliefs(estimate, truth)
+    dims = _check_dims(dims)
+    if n_samples < 1:
+        raise ValidationError(f"n_samples must be >= 1, got {n_samples!r}")
+    rng = np.random.default_rng(0) if rng is None else rng
+    objs = estimate.objects()
+    n = len(objs)
+    samples = np.repeat(estimate.positions()[None], n_samples, axis=0)
+    for k, o in enumerate(objs):
+        arr = _mixture_arrays(o)
+        if arr is None:
+            continue
+        w, mu, cov = arr
+        comp = rng.choice(len(w), size=n_samples, p=w) if len(w) > 1 else np.zeros(n_samples, dtype=int)
+        samples[:, k] = mu[comp] + np.einsum(
+            "nij,nj->ni", np.linalg.cholesky(cov[comp]), rng.standard_normal((n_samples, 3))
+        )
+    ge, gt = _class_groups(estimate), _class_groups(truth)
+    pt = truth.positions()
+    vals = np.array([_pair_costs(s, pt, ge, gt, dims, None)[0] for s in samples])
+    if per_object:
+        vals = vals / max(n, len(truth))
+    return float(vals.mean()), float(vals.std())
+
+
+# --------------------------------------------------------------------------
+# Change detection (scored like Khronos: precision and recall of a flagged set)
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DetectionScores:
+    """Precision, recall and F1 of a set of flagged items against the true set."""
+
+    precision: float
+    recall: float
+    f1: float
+    true_positives: int
+    false_positives: int
+    false_negatives: int
+
+
+def detection_scores(predicted: set | list, actual: set | list) -> DetectionScores:
+    """Precision / recall / F1 of ``predicted`` (e.g. objects flagged "moved") against ``actual``.
+
+    Precision is 1 when nothing is predicted and recall is 1 when nothing is
+    actual (no error was made); F1 is their harmonic mean (0 when both are 0).
+    """
+    p, a = set(predicted), set(actual)
+    tp, fp, fn = len(p & a), len(p - a), len(a - p)
+    precision = tp / (tp + fp) if tp + fp else 1.0
+    recall = tp / (tp + fn) if tp + fn else 1.0
+    f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+    return DetectionScores(precision, recall, f1, tp, fp, fn)

@@ -1,0 +1,1 @@
+"""tmm_prob.perception (see its modules)."""

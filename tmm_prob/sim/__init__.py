@@ -1,0 +1,1 @@
+"""tmm_prob.sim (see its modules)."""

@@ -1,0 +1,143 @@
+"""Input checks used at the public boundary of every module.
+
+Each check converts its input (``np.asarray(..., dtype=float)``) and raises a
+:class:`~tmm_prob.errors.ValidationError` whose message follows one template:
+the field, what it must be, what it got.  Internal code calls these once at
+the boundary and then trusts the arrays.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .errors import InputTypeError, ValidationError
+
+__all__ = [
+    "check_array",
+    "check_vector",
+    "check_covariance",
+    "check_pose",
+    "check_positive",
+    "check_probability",
+    "is_finite_vector",
+    "is_valid_covariance",
+]
+
+
+def _describe(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    if isinstance(value, np.ndarray):
+        text = f"array with shape {value.shape} and values {np.array2string(value, threshold=6)}"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def check_array(
+    value: Any, name: str, shape: tuple[int | None, ...] | None = None, finite: bool = True
+) -> np.ndarray:
+    """Return ``value`` as a float array, checking its shape and finiteness.
+
+    Parameters
+    ----------
+    value : array_like
+        The input.
+    name : str
+        The field name used in the error message.
+    shape : tuple of int or None, optional
+        Expected shape; ``None`` entries match any size.
+    finite : bool
+        Reject NaN and infinity.
+
+    Raises
+    ------
+    InputTypeError
+        If ``value`` cannot be converted to a float array.
+    ValidationError
+        If the shape is wrong or a value is not finite.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputTypeError(f"{name} must be a numeric array, got {_describe(value)}") from exc
+    if shape is not None:
+        ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+        if not ok:
+            want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+            raise ValidationError(f"{name} must have shape {want}, got shape {arr.shape}")
+    if finite and not np.all(np.isfinite(arr)):
+        raise ValidationError(f"{name} must be finite, got {_describe(arr)}")
+    return arr
+
+
+def check_vector(value: Any, name: str, size: int = 3) -> np.ndarray:
+    """Return ``value`` as a finite float vector of length ``size``."""
+    return check_array(value, name, shape=(size,))
+
+
+def is_valid_covariance(cov: np.ndarray, tol: float = 1e-12) -> bool:
+    """True when ``cov`` is a finite, symmetric, positive-definite square matrix."""
+    cov = np.asarray(cov, dtype=float)
+    if cov.ndim != 2 or cov.shape[0] != cov.shape[1] or not np.all(np.isfinite(cov)):
+        return False
+    if not np.allclose(cov, cov.T, rtol=1e-6, atol=1e-9):
+        return False
+    try:
+        np.linalg.cholesky(cov + 0.0)
+    except np.linalg.LinAlgError:
+        return False
+    return bool(np.min(np.linalg.eigvalsh(cov)) > tol * max(1.0, float(np.max(np.abs(cov)))))
+
+
+def is_finite_vector(value: Any, size: int = 3) -> bool:
+    """True when ``value`` converts to a finite float vector of length ``size``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return arr.shape == (size,) and bool(np.all(np.isfinite(arr)))
+
+
+def check_covariance(value: Any, name: str, size: int = 3) -> np.ndarray:
+    """Return ``value`` as a symmetric positive-definite ``(size, size)`` matrix."""
+    cov = check_array(value, name, shape=(size, size))
+    if not is_valid_covariance(cov):
+        raise ValidationError(
+            f"{name} must be symmetric positive definite, got eigenvalues "
+            f"{np.array2string(np.linalg.eigvalsh(0.5 * (cov + cov.T)), precision=4)}"
+        )
+    return 0.5 * (cov + cov.T)
+
+
+def check_pose(value: Any, name: str) -> np.ndarray:
+    """Return ``value`` as a 4x4 rigid transform (rotation orthonormal, det +1)."""
+    T = check_array(value, name, shape=(4, 4))
+    R = T[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-5) or np.linalg.det(R) < 0.0:
+        raise ValidationError(f"{name} must hold a rotation matrix in its upper-left 3x3 block")
+    if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
+        raise ValidationError(f"{name} must have last row [0, 0, 0, 1], got {T[3].tolist()}")
+    return T
+
+
+def check_positive(value: Any, name: str, allow_zero: bool = False) -> float:
+    """Return ``value`` as a finite float that is > 0 (or >= 0)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputTypeError(f"{name} must be a number, got {_describe(value)}") from exc
+    if not np.isfinite(x) or x < 0.0 or (x == 0.0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValidationError(f"{name} must be finite and {bound}, got {value!r}")
+    return x
+
+
+def check_probability(value: Any, name: str) -> float:
+    """Return ``value`` as a float in [0, 1]."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputTypeError(f"{name} must be a number, got {_describe(value)}") from exc
+    if not 0.0 <= x <= 1.0:
+        raise ValidationError(f"{name} must be in [0, 1], got {value!r}")
+    return x
