@@ -11,6 +11,7 @@ from .geometry import (
     yaw_of,
 )
 from .occupancy import OccupancyGrid, load_map, save_map
+from .planning import GridPath, shortest_path, snap_to_free
 
 __all__ = [
     "CameraIntrinsics",
@@ -24,4 +25,7 @@ __all__ = [
     "OccupancyGrid",
     "load_map",
     "save_map",
+    "GridPath",
+    "shortest_path",
+    "snap_to_free",
 ]
