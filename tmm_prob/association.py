@@ -90,9 +90,10 @@ def gated_assignment(
     match_cost : ndarray, shape (n, m)
         Cost of detection i being object j where it is believed to be; ``inf``
         (or anything >= :data:`BIG_COST`) where the pair is gated out.
-    relocation_cost : ndarray, shape (m,), or None
-        Cost of object j having moved to where detection i is (the same for every
-        detection); ``None`` disables relocation.
+    relocation_cost : ndarray, shape (m,) or (n, m), or None
+        Cost of object j having moved to where detection i is: one value per
+        object (the same for every detection) or one per pair; ``None``
+        disables relocation.
     false_positive_cost : float or ndarray, shape (n,)
         Cost of detection i being spurious.
 
@@ -111,7 +112,9 @@ def gated_assignment(
     fp = np.broadcast_to(np.asarray(false_positive_cost, dtype=float), (n,))
     blocks = [C]
     if relocation_cost is not None and m > 0:
-        r = np.asarray(relocation_cost, dtype=float).reshape(m)
+        r = np.asarray(relocation_cost, dtype=float)
+        if r.shape not in ((m,), (n, m)):
+            raise ValueError(f"relocation_cost must have shape ({m},) or ({n}, {m}), got {r.shape}")
         r = np.where(np.isfinite(r), np.minimum(r, BIG_COST), BIG_COST)
         blocks.append(np.broadcast_to(r, (n, m)))
     F = np.full((n, n), BIG_COST)

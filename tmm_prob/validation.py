@@ -86,7 +86,8 @@ def is_valid_covariance(cov: np.ndarray, tol: float = 1e-12) -> bool:
         np.linalg.cholesky(cov + 0.0)
     except np.linalg.LinAlgError:
         return False
-    return bool(np.min(np.linalg.eigvalsh(cov)) > tol * max(1.0, float(np.max(np.abs(cov)))))
+    lam = np.linalg.eigvalsh(cov)
+    return bool(lam[0] > 0.0 and lam[0] > tol * lam[-1])
 
 
 def is_finite_vector(value: Any, size: int = 3) -> bool:

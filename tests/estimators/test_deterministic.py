@@ -1,0 +1,109 @@
+"""The paper's Algorithm 1, checked against hand-worked examples."""
+
+import numpy as np
+import pytest
+
+from tmm_prob.errors import NotInitializedError, InputTypeError
+from tmm_prob.estimators import DeterministicEstimator, Estimator
+from tmm_prob.observation import Observation
+
+from ..conftest import make_belief
+
+
+def obs(cls, xyz):
+    return Observation(cls, np.asarray(xyz, float), np.eye(3) * 1e-4)
+
+
+def make_estimator():
+    b = make_belief(
+        ["mug", "mug", "plate"],
+        positions=[[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [5.0, 5.0, 0.0]],
+    )
+    est = DeterministicEstimator()
+    est.initialize(b)
+    return est
+
+
+def test_satisfies_protocol():
+    assert isinstance(DeterministicEstimator(), Estimator)
+
+
+def test_hand_worked_hungarian_not_greedy():
+    est = make_estimator()
+    # Detections at x = 0.9 and x = 2.5.  Greedy (nearest first) would give mug_0 -> 0.9 (0.9)
+    # then mug_1 -> 2.5 (0.5): total 1.4.  Both are the same here, so construct the classic
+    # counter-example: detections at 1.1 and -1.0.  Greedy takes mug_1 -> 1.1 (0.9) first,
+    # leaving mug_0 -> -1.0 (1.0): total 1.9; optimal is mug_0 -> 1.1 (1.1) + mug_1 -> -1.0 (3.0)
+    # = 4.1 — worse, so greedy and optimal agree.  Use 1.2 and 3.5 instead:
+    #   optimal: mug_0 -> 1.2 (1.2) + mug_1 -> 3.5 (1.5) = 2.7
+    #   greedy:  mug_1 -> 1.2 (0.8) first, then mug_0 -> 3.5 (3.5) = 4.3
+    r = est.update([obs("mug", [1.2, 0, 0]), obs("mug", [3.5, 0, 0])], t=1.0)
+    b = est.belief()
+    np.testing.assert_allclose(b["mug_0"].mean, [1.2, 0, 0])
+    np.testing.assert_allclose(b["mug_1"].mean, [3.5, 0, 0])
+    assert r.assignments == [("mug_0", "match"), ("mug_1", "match")]
+    assert b["mug_0"].last_seen == 1.0 and b["mug_0"].n_obs == 1
+    # the unobserved plate keeps its place
+    np.testing.assert_allclose(b["plate_0"].mean, [5, 5, 0])
+    assert b["plate_0"].n_obs == 0 and b.t == 1.0
+
+
+def test_single_detection_takes_the_nearest_instance():
+    est = make_estimator()
+    est.update([obs("mug", [1.9, 0.3, 0])], t=0.5)
+    b = est.belief()
+    np.testing.assert_allclose(b["mug_1"].mean, [1.9, 0.3, 0])
+    np.testing.assert_allclose(b["mug_0"].mean, [0, 0, 0])
+
+
+def test_more_detections_than_objects_leaves_extras_unassigned():
+    est = make_estimator()
+    r = est.update([obs("plate", [9, 9, 0]), obs("plate", [5.1, 5, 0])], t=2.0)
+    assert r.assignments == [(None, "false_positive"), ("plate_0", "match")]
+    np.testing.assert_allclose(est.belief()["plate_0"].mean, [5.1, 5, 0])
+    assert est.stats["unassigned"] == 1
+
+
+def test_bad_detections_are_skipped_and_counted():
+    est = make_estimator()
+    before = est.belief()
+    r = est.update(
+        [obs("cupboard", [1, 1, 1]), Observation("mug", np.array([np.nan, 0, 0]), np.eye(3)), "not an observation"],
+        t=1.0,
+    )
+    assert [a for a in r.assignments] == [(None, "skipped")] * 3
+    assert est.stats["skipped_unknown_class"] == 1
+    assert est.stats["skipped_nan"] == 1
+    assert est.stats["skipped_not_observation"] == 1
+    assert est.stats.skipped() == 3
+    np.testing.assert_array_equal(est.belief().positions(), before.positions())
+
+
+def test_empty_frame_is_a_no_op():
+    est = make_estimator()
+    before = est.belief()
+    r = est.update([], t=3.0)
+    assert r.assignments == []
+    np.testing.assert_array_equal(est.belief().positions(), before.positions())
+
+
+def test_covariance_is_none_and_queries_need_initialize():
+    est = DeterministicEstimator()
+    with pytest.raises(NotInitializedError, match="initialize"):
+        est.belief()
+    with pytest.raises(InputTypeError, match="BeliefState"):
+        est.initialize([1, 2, 3])
+    est = make_estimator()
+    assert est.covariance("mug_0") is None
+    assert all(o.cov is None for o in est.belief().objects())
+    with pytest.raises(KeyError, match="nope"):
+        est.covariance("nope")
+
+
+def test_floor_plane_assignment():
+    b = make_belief(["mug", "mug"], positions=[[0, 0, 0.0], [0.5, 0, 2.0]])
+    est = DeterministicEstimator(dims=2)
+    est.initialize(b)
+    # in 3-D this detection is nearer mug_1 (z = 2); on the floor plane nearer mug_0
+    est.update([obs("mug", [0.1, 0, 1.9])], t=0)
+    np.testing.assert_allclose(est.belief()["mug_0"].mean, [0.1, 0, 1.9])

@@ -1,0 +1,53 @@
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tmm_prob.belief import save_belief
+from tmm_prob.cli import COMMAND_MODULES, build_parser, main
+
+from .conftest import make_belief
+
+
+def test_every_command_has_help(capsys):
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert set(sub.choices) >= {"demo", "belief"}
+    for name in sub.choices:
+        with pytest.raises(SystemExit) as exc:
+            main([name, "--help"])
+        assert exc.value.code == 0
+        assert "usage: tmm-prob " + name in capsys.readouterr().out
+
+
+def test_belief_command(tmp_path, capsys):
+    b = make_belief(["mug", "plate"], covs=0.05)
+    path = save_belief(b, tmp_path / "b.json")
+    assert main(["belief", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "mug_0" in out and "plate_0" in out
+    assert main(["belief", str(path), "--object", "mug_0"]) == 0
+    out = capsys.readouterr().out
+    assert "sigma [m]: [0.05 0.05 0.05]" in out and "cov [m^2]" in out
+
+
+def test_bad_arguments_give_one_line_errors(tmp_path, capsys):
+    path = save_belief(make_belief(["mug"]), tmp_path / "b.json")
+    assert main(["belief", str(path), "--object", "nope"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "no object with id 'nope'" in err
+    assert main(["belief", str(tmp_path / "missing.json")]) == 1
+    assert "No such file" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"schema_version": 1, "objects": [{"id": "a"}]}')
+    assert main(["belief", str(bad)]) == 1
+    assert "missing the field 'cls'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["no-such-command"])
+    assert exc.value.code == 2
+
+
+def test_console_script_entry_point():
+    out = subprocess.run([sys.executable, "-m", "tmm_prob", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "usage: tmm-prob" in out.stdout
