@@ -1,0 +1,484 @@
+"""The noise-model back end: ground truth plus the failure modes of a real detector, each a parameter.
+
+Per frame, :class:`NoiseModelPerception` (seeded, reproducible):
+
+1. corrupts the depth image: Gaussian noise ``sigma_z = a + b z²`` per pixel
+   and pixel drop-outs (no return);
+2. for every labelled instance with at least ``min_pixels`` pixels, detects
+   it with probability ``p(A) = detect_prob_max / (1 + (detect_area50_px /
+   A)^(1 / detect_area_log_width))`` (a logistic in ``ln A``: small and
+   heavily occluded objects are missed more often), grows its mask by
+   ``mask_dilate_px`` (segmenter bleed onto the background, which the
+   projection's outlier rejection must remove), locates it through the
+   ordinary mask + depth -> 3-D pipeline on the noisy depth, and relabels it
+   to another class of its confusion group with probability
+   ``confusion_prob``;
+3. adds ``Poisson(false_positives_per_frame)`` spurious detections of real
+   classes on visible surfaces (a disc of random radius on a random valid
+   depth pixel, restricted to the surface around it), located the same way;
+4. detects the person with probability ``person_detect_prob``, drops each
+   visible keypoint with probability ``keypoint_drop_prob``, adds 2-D
+   keypoint noise ``keypoint_sigma_px`` and lifts them with the noisy depth.
+
+Scores are Beta-distributed with means ``tp_score_mean`` (true detections)
+and ``fp_score_mean`` (false positives).  What was drawn in the last frame is
+kept in :attr:`NoiseModelPerception.last_report` (for tests and diagnostics).
+
+Presets (:meth:`NoiseModelParams.preset`), for 320 x 240 images:
+
+``clean``
+    Ground truth through the same code path: no misses, no false
+    positives, no confusion, exact depth and keypoints.
+``paper_like``
+    What an open-vocabulary detector (OWLv2 at threshold 0.4) with SAM2
+    masks on a Kinect-class sensor does in a household: 90 % recall on large
+    objects, half of that at 150 pixels; 0.3 false positives per frame; 10 %
+    confusion inside groups of look-alike classes; Kinect depth noise
+    (Nguyen et al. 2012: 1.5 mm + 1.9 mm/m² z², 9 mm at 2 m); 2 % depth
+    drop-outs; 1-pixel mask bleed; 3-pixel keypoint noise, 10 % of keypoints
+    lost; 95 % person recall.
+``hard``
+    A stress test: 75 % recall, half of that at 400 pixels; one false
+    positive per frame; 25 % confusion; twice the depth noise; 5 %
+    drop-outs; 2-pixel mask bleed; 6-pixel keypoint noise, 20 % lost; 85 %
+    person recall.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..errors import ValidationError
+from ..observation import PERSON_CLASS, Frame, Observation, PersonSighting
+from .base import PerceptionBase, frame_pose_cov, valid_depth_mask
+from .camera import range_sigma_m
+from .ground_truth import InstanceRegion, instance_regions, person_mask_of
+from .person import PersonParams, project_keypoints, sighting_from_keypoints
+from .projection import ProjectionParams, observation_from_projection, project_mask
+
+__all__ = [
+    "NoiseModelParams",
+    "NoiseModelPerception",
+    "NoiseReport",
+    "DetectionRecord",
+    "DEFAULT_CONFUSION_GROUPS",
+    "PRESETS",
+]
+
+logger = logging.getLogger(__name__)
+
+#: Groups of classes (simulator names) a detector confuses with one another; disjoint.
+DEFAULT_CONFUSION_GROUPS: tuple[tuple[str, ...], ...] = (
+    ("cutleryfork", "cutleryknife"),
+    ("plate", "dishbowl"),
+    ("mug", "waterglass", "wineglass"),
+    ("apple", "peach", "plum"),
+    ("lime", "bellpepper"),
+    ("pot", "fryingpan"),
+    ("toothbrush", "toothpaste"),
+    ("chips", "crackers", "cereal"),
+    ("candybar", "chocolatesyrup"),
+    ("cupcake", "creamybuns", "pie"),
+    ("book", "folder", "paper"),
+    ("cellphone", "remotecontrol"),
+    ("perfume", "hairproduct", "dishwashingliquid"),
+    ("barsoap", "washingsponge"),
+)
+
+PRESETS = ("clean", "paper_like", "hard")
+
+
+@dataclass(frozen=True)
+class NoiseModelParams:
+    """Parameters of :class:`NoiseModelPerception` (see the module docstring for the model).
+
+    Attributes
+    ----------
+    detect_prob_max : float
+        Detection probability of a large, fully visible object.
+    detect_area50_px : float
+        Mask area (pixels) at which the detection probability is half of ``detect_prob_max``;
+        0 makes it independent of the area.
+    detect_area_log_width : float
+        Width of the logistic in ``ln(area)``; smaller is a sharper cut-off.
+    false_positives_per_frame : float
+        Mean of the Poisson number of spurious detections per frame.
+    fp_radius_px : (float, float)
+        Range of the radius (pixels) of a false positive's disc mask.
+    fp_surface_tol_m : float
+        A false positive's mask keeps the pixels within this depth of its centre pixel, metres.
+    fp_classes : tuple of str
+        Classes of false positives; empty = the object classes seen in the instance labels so far.
+    confusion_groups : tuple of tuple of str
+        Disjoint groups of look-alike classes.
+    confusion_prob : float
+        Probability that a detection of a grouped class is reported as another member
+        of its group (uniformly chosen).
+    depth_sigma_base_m, depth_sigma_quad_per_m : float
+        Applied depth noise ``a + b z²`` (metres, 1/metre).
+    depth_dropout_prob : float
+        Probability that a pixel loses its depth return.
+    mask_dilate_px : int
+        Segmenter bleed: masks are dilated by this many pixels before projection.
+    keypoint_sigma_px : float
+        Applied 2-D keypoint noise, pixels (1-sigma per axis).
+    keypoint_drop_prob : float
+        Probability that a visible keypoint is not detected.
+    person_detect_prob : float
+        Probability that a visible person yields keypoints at all.
+    tp_score_mean, fp_score_mean : float
+        Means of the Beta-distributed scores of true and false detections (1.0 = always 1).
+    score_concentration : float
+        ``alpha + beta`` of those Beta distributions.
+    min_pixels : int
+        Instances with fewer true mask pixels are never detected.
+    projection : ProjectionParams
+        What perception *assumes* when it builds covariances; kept apart from the applied
+        noise above so that a mis-specified noise model can be studied.
+    person : PersonParams
+        Keypoint lifting settings (assumed keypoint noise included).
+    """
+
+    detect_prob_max: float = 0.9
+    detect_area50_px: float = 150.0
+    detect_area_log_width: float = 0.5
+    false_positives_per_frame: float = 0.3
+    fp_radius_px: tuple[float, float] = (4.0, 12.0)
+    fp_surface_tol_m: float = 0.05
+    fp_classes: tuple[str, ...] = ()
+    confusion_groups: tuple[tuple[str, ...], ...] = DEFAULT_CONFUSION_GROUPS
+    confusion_prob: float = 0.1
+    depth_sigma_base_m: float = 0.0015
+    depth_sigma_quad_per_m: float = 0.0019
+    depth_dropout_prob: float = 0.02
+    mask_dilate_px: int = 1
+    keypoint_sigma_px: float = 3.0
+    keypoint_drop_prob: float = 0.1
+    person_detect_prob: float = 0.95
+    tp_score_mean: float = 0.85
+    fp_score_mean: float = 0.55
+    score_concentration: float = 20.0
+    min_pixels: int = 30
+    projection: ProjectionParams = field(default_factory=lambda: ProjectionParams(erode_px=2))
+    person: PersonParams = field(default_factory=lambda: PersonParams(keypoint_sigma_px=3.0))
+
+    def __post_init__(self) -> None:
+        for name in ("detect_prob_max", "confusion_prob", "depth_dropout_prob", "keypoint_drop_prob",
+                     "person_detect_prob", "tp_score_mean", "fp_score_mean"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValidationError(f"{name} must be in [0, 1], got {value!r}")
+        for name in ("detect_area50_px", "false_positives_per_frame", "fp_surface_tol_m", "depth_sigma_base_m",
+                     "depth_sigma_quad_per_m", "keypoint_sigma_px"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ValidationError(f"{name} must be finite and >= 0, got {value!r}")
+        for name in ("detect_area_log_width", "score_concentration"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0.0):
+                raise ValidationError(f"{name} must be finite and > 0, got {value!r}")
+        lo, hi = self.fp_radius_px
+        if not 0.0 < lo <= hi:
+            raise ValidationError(f"fp_radius_px must be (min, max) with 0 < min <= max, got {self.fp_radius_px!r}")
+        if self.mask_dilate_px < 0 or self.min_pixels < 1:
+            raise ValidationError(
+                f"mask_dilate_px must be >= 0 and min_pixels >= 1, got {self.mask_dilate_px!r}, {self.min_pixels!r}"
+            )
+        groups = tuple(tuple(str(c) for c in g) for g in self.confusion_groups)
+        seen: set[str] = set()
+        for g in groups:
+            if len(g) < 2 or len(set(g)) != len(g):
+                raise ValidationError(f"confusion_groups entries must hold >= 2 distinct classes, got {g!r}")
+            if seen & set(g):
+                raise ValidationError(f"confusion_groups must be disjoint; {sorted(seen & set(g))} appear twice")
+            seen |= set(g)
+        object.__setattr__(self, "confusion_groups", groups)
+        object.__setattr__(self, "fp_classes", tuple(str(c) for c in self.fp_classes))
+
+    @classmethod
+    def preset(cls, name: str, **overrides) -> NoiseModelParams:
+        """One of :data:`PRESETS` (``clean``, ``paper_like``, ``hard``), with optional field overrides."""
+        if name == "clean":
+            base = cls(
+                detect_prob_max=1.0, detect_area50_px=0.0, false_positives_per_frame=0.0, confusion_prob=0.0,
+                depth_sigma_base_m=0.0, depth_sigma_quad_per_m=0.0, depth_dropout_prob=0.0, mask_dilate_px=0,
+                keypoint_sigma_px=0.0, keypoint_drop_prob=0.0, person_detect_prob=1.0,
+                tp_score_mean=1.0, fp_score_mean=0.5,
+                projection=ProjectionParams(), person=PersonParams(),
+            )
+        elif name == "paper_like":
+            base = cls()
+        elif name == "hard":
+            base = cls(
+                detect_prob_max=0.75, detect_area50_px=400.0, detect_area_log_width=0.6,
+                false_positives_per_frame=1.0, confusion_prob=0.25,
+                depth_sigma_base_m=0.003, depth_sigma_quad_per_m=0.0038, depth_dropout_prob=0.05,
+                mask_dilate_px=2, keypoint_sigma_px=6.0, keypoint_drop_prob=0.2, person_detect_prob=0.85,
+                tp_score_mean=0.75, fp_score_mean=0.55,
+                projection=ProjectionParams(erode_px=3, depth_sigma_base_m=0.003, depth_sigma_quad_per_m=0.0038),
+                person=PersonParams(keypoint_sigma_px=6.0, depth_sigma_base_m=0.003, depth_sigma_quad_per_m=0.0038),
+            )
+        else:
+            raise ValidationError(f"preset must be one of {PRESETS}, got {name!r}")
+        return replace(base, **overrides) if overrides else base
+
+    def detection_probability(self, area_px: np.ndarray | float) -> np.ndarray:
+        """Detection probability of an instance with ``area_px`` visible mask pixels."""
+        a = np.asarray(area_px, dtype=float)
+        if self.detect_area50_px <= 0.0:
+            return np.full_like(a, self.detect_prob_max)
+        with np.errstate(divide="ignore", over="ignore"):
+            ratio = (self.detect_area50_px / np.maximum(a, 1e-12)) ** (1.0 / self.detect_area_log_width)
+        return self.detect_prob_max / (1.0 + ratio)
+
+    def group_of(self, cls: str) -> tuple[str, ...] | None:
+        """The confusion group holding ``cls``, or None."""
+        for g in self.confusion_groups:
+            if cls in g:
+                return g
+        return None
+
+    def confusion_matrix(self, classes: list[str]) -> np.ndarray:
+        """Row-stochastic matrix ``P[i, j]`` = probability that true class ``classes[i]`` is reported as ``classes[j]``.
+
+        Group members not in ``classes`` still take their share of the
+        probability (so a row may sum to less than one over ``classes``).
+        """
+        index = {c: i for i, c in enumerate(classes)}
+        P = np.zeros((len(classes), len(classes)))
+        for c, i in index.items():
+            g = self.group_of(c)
+            if g is None or self.confusion_prob == 0.0:
+                P[i, i] = 1.0
+                continue
+            P[i, i] = 1.0 - self.confusion_prob
+            for other in g:
+                if other != c and other in index:
+                    P[i, index[other]] = self.confusion_prob / (len(g) - 1)
+        return P
+
+
+@dataclass
+class DetectionRecord:
+    """What the noise model drew for one detection candidate (a true instance).
+
+    Attributes
+    ----------
+    object_id, true_cls : str
+    area_px : int
+        True mask pixels.
+    p_detect : float
+        Detection probability used.
+    detected : bool
+        Whether the detection was drawn (it may still fail to project).
+    reported_cls : str or None
+        Class reported (None when missed or not projected).
+    """
+
+    object_id: str
+    true_cls: str
+    area_px: int
+    p_detect: float
+    detected: bool
+    reported_cls: str | None
+
+
+@dataclass
+class NoiseReport:
+    """What the noise model drew in the last frame."""
+
+    candidates: list[DetectionRecord] = field(default_factory=list)
+    false_positives_drawn: int = 0
+    false_positives: int = 0
+    person_candidate: bool = False
+    person_detected: bool = False
+
+
+def _beta_score(rng: np.random.Generator, mean: float, concentration: float) -> float:
+    if mean >= 1.0 or mean <= 0.0:
+        return float(mean)
+    return float(rng.beta(mean * concentration, (1.0 - mean) * concentration))
+
+
+class NoiseModelPerception(PerceptionBase):
+    """Ground truth plus misses, false positives, class confusion, depth and keypoint noise.
+
+    Parameters
+    ----------
+    params : NoiseModelParams or str, optional
+        Parameters or a preset name (default ``paper_like``).
+    rng : numpy.random.Generator or int, optional
+        Source of randomness (a seed is turned into ``default_rng(seed)``); the same
+        seed and the same frames give the same output.
+
+    Attributes
+    ----------
+    stats : PerceptionStats
+        Also counts ``missed_detection``, ``false_positive``, ``false_positive_unplaced``,
+        ``class_confused``, ``person_missed``.
+    last_report : NoiseReport
+        The draws of the last frame.
+    """
+
+    def __init__(self, params: NoiseModelParams | str | None = None, rng: np.random.Generator | int | None = None):
+        super().__init__()
+        if params is None:
+            params = NoiseModelParams.preset("paper_like")
+        elif isinstance(params, str):
+            params = NoiseModelParams.preset(params)
+        elif not isinstance(params, NoiseModelParams):
+            raise ValidationError(f"params must be a NoiseModelParams or a preset name, got {type(params).__name__}")
+        self.params = params
+        if rng is None:
+            raise ValidationError("rng must be a numpy.random.Generator or an int seed, got None")
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(int(rng))
+        self._seen_classes: set[str] = set()
+        self.last_report = NoiseReport()
+
+    # -- depth -----------------------------------------------------------------
+    def noisy_depth(self, depth: np.ndarray) -> np.ndarray:
+        """The depth image with the model's noise and drop-outs applied (float32, 0 = no return)."""
+        p = self.params
+        d = np.asarray(depth, dtype=np.float32).copy()
+        valid = valid_depth_mask(d)
+        d[~valid] = 0.0
+        if p.depth_sigma_base_m > 0 or p.depth_sigma_quad_per_m > 0:
+            z = d[valid].astype(float)
+            sigma = range_sigma_m(z, p.depth_sigma_base_m, p.depth_sigma_quad_per_m)
+            d[valid] = np.maximum(z + self.rng.normal(0.0, 1.0, z.shape) * sigma, 0.0).astype(np.float32)
+        if p.depth_dropout_prob > 0:
+            d[self.rng.random(d.shape) < p.depth_dropout_prob] = 0.0
+        return d
+
+    # -- frame -----------------------------------------------------------------
+    def _perceive_frame(self, frame: Frame) -> tuple[list[Observation], list[PersonSighting]]:
+        p = self.params
+        report = NoiseReport()
+        self.last_report = report
+        cam = frame.camera
+        T = np.asarray(frame.T_world_cam, dtype=float)
+        pose_cov = frame_pose_cov(frame)
+        true_depth = np.asarray(frame.depth)
+        depth = self.noisy_depth(true_depth)
+        regions = [] if frame.instance is None else instance_regions(frame.instance, frame.instance_labels, self.stats)
+        if frame.instance_labels:
+            self._seen_classes.update(str(c) for _, c in frame.instance_labels.values() if c != PERSON_CLASS)
+        observations: list[Observation] = []
+        for region in regions:
+            if region.cls == PERSON_CLASS:
+                continue
+            if region.area_px < p.min_pixels:
+                self.stats["object_too_few_pixels"] += 1
+                continue
+            p_det = float(p.detection_probability(region.area_px))
+            detected = bool(self.rng.random() < p_det)
+            record = DetectionRecord(region.object_id, region.cls, region.area_px, p_det, detected, None)
+            report.candidates.append(record)
+            if not detected:
+                self.stats["missed_detection"] += 1
+                continue
+            cls = self._confuse(region.cls)
+            window, mask = self._dilate(region, cam.height, cam.width)
+            proj = project_mask(depth, mask, cam, p.projection, window, self.stats)
+            if proj is None:
+                continue
+            record.reported_cls = cls
+            score = _beta_score(self.rng, p.tp_score_mean, p.score_concentration)
+            observations.append(observation_from_projection(proj, cls, T, pose_cov, frame.t, score, region.object_id))
+        observations.extend(self._false_positives(frame, depth, regions, T, pose_cov, report))
+        sightings = self._person(frame, true_depth, depth, regions, T, pose_cov, report)
+        return observations, sightings
+
+    def _confuse(self, cls: str) -> str:
+        p = self.params
+        group = p.group_of(cls)
+        if group is None or p.confusion_prob <= 0.0 or self.rng.random() >= p.confusion_prob:
+            return cls
+        others = [c for c in group if c != cls]
+        self.stats["class_confused"] += 1
+        return others[int(self.rng.integers(len(others)))]
+
+    def _dilate(self, region: InstanceRegion, H: int, W: int) -> tuple[tuple[slice, slice], np.ndarray]:
+        n = self.params.mask_dilate_px
+        if n <= 0:
+            return region.window, region.mask
+        from scipy import ndimage
+
+        rows, cols = region.window
+        r0, r1 = max(rows.start - n, 0), min(rows.stop + n, H)
+        c0, c1 = max(cols.start - n, 0), min(cols.stop + n, W)
+        big = np.zeros((r1 - r0, c1 - c0), dtype=bool)
+        big[rows.start - r0:rows.stop - r0, cols.start - c0:cols.stop - c0] = region.mask
+        return (slice(r0, r1), slice(c0, c1)), ndimage.binary_dilation(big, iterations=n)
+
+    def _false_positives(self, frame, depth, regions, T, pose_cov, report: NoiseReport) -> list[Observation]:
+        p = self.params
+        if p.false_positives_per_frame <= 0.0:
+            return []
+        n = int(self.rng.poisson(p.false_positives_per_frame))
+        report.false_positives_drawn = n
+        if n == 0:
+            return []
+        classes = sorted(p.fp_classes) if p.fp_classes else sorted(self._seen_classes)
+        if not classes:
+            self.stats["false_positive_unplaced"] += n
+            return []
+        cam = frame.camera
+        H, W = cam.height, cam.width
+        usable = valid_depth_mask(depth, p.projection.min_depth_m, p.projection.max_depth_m)
+        pm = person_mask_of(frame, regions)
+        if pm is not None:
+            usable &= ~pm
+        flat = np.flatnonzero(usable)
+        out = []
+        for _ in range(n):
+            if flat.size == 0:
+                self.stats["false_positive_unplaced"] += 1
+                continue
+            k = int(flat[self.rng.integers(flat.size)])
+            row, col = divmod(k, W)
+            radius = float(self.rng.uniform(*p.fp_radius_px))
+            ri = int(np.ceil(radius))
+            rs, cs = slice(max(row - ri, 0), min(row + ri + 1, H)), slice(max(col - ri, 0), min(col + ri + 1, W))
+            vv, uu = np.mgrid[rs, cs]
+            disc = (vv - row) ** 2 + (uu - col) ** 2 <= radius**2
+            mask = disc & usable[rs, cs] & (np.abs(depth[rs, cs] - depth[row, col]) <= p.fp_surface_tol_m)
+            proj = project_mask(depth, mask, cam, p.projection, (rs, cs), self.stats)
+            cls = classes[int(self.rng.integers(len(classes)))]
+            if proj is None:
+                self.stats["false_positive_unplaced"] += 1
+                continue
+            score = _beta_score(self.rng, p.fp_score_mean, p.score_concentration)
+            out.append(observation_from_projection(proj, cls, T, pose_cov, frame.t, score, None))
+            self.stats["false_positive"] += 1
+        report.false_positives = len(out)
+        return out
+
+    def _person(self, frame, true_depth, depth, regions, T, pose_cov, report: NoiseReport) -> list[PersonSighting]:
+        p = self.params
+        if frame.person_keypoints is None:
+            return []
+        kp = np.asarray(frame.person_keypoints, dtype=float)
+        if kp.shape != (17, 3):
+            self.stats["person_bad_keypoints"] += 1
+            return []
+        uv, visible = project_keypoints(kp, frame.camera, T, true_depth, p.person.occlusion_tol_m)
+        if not np.any(visible):
+            return []
+        report.person_candidate = True
+        if self.rng.random() >= p.person_detect_prob:
+            self.stats["person_missed"] += 1
+            return []
+        report.person_detected = True
+        keep = visible & (self.rng.random(17) >= p.keypoint_drop_prob)
+        if p.keypoint_sigma_px > 0:
+            uv = uv + self.rng.normal(0.0, p.keypoint_sigma_px, uv.shape)
+        keep &= frame.camera.in_image(uv)
+        s = sighting_from_keypoints(
+            uv, keep, depth, frame.camera, T, pose_cov, frame.t, p.person, person_mask_of(frame, regions),
+            _beta_score(self.rng, p.tp_score_mean, p.score_concentration), self.stats,
+        )
+        return [] if s is None else [s]
