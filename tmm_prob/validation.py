@@ -80,7 +80,7 @@ def is_valid_covariance(cov: np.ndarray, tol: float = 1e-12) -> bool:
     cov = np.asarray(cov, dtype=float)
     if cov.ndim != 2 or cov.shape[0] != cov.shape[1] or not np.all(np.isfinite(cov)):
         return False
-    if not np.allclose(cov, cov.T, rtol=1e-6, atol=1e-9):
+    if not np.all(np.abs(cov - cov.T) <= 1e-9 + 1e-6 * np.abs(cov.T)):  # np.allclose(cov, cov.T), without its overhead
         return False
     try:
         np.linalg.cholesky(cov + 0.0)
