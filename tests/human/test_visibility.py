@@ -1,0 +1,156 @@
+"""Graded visibility: field of view x range x occlusion, vectorised; and the binary baseline cone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tmm_prob.errors import InputTypeError, ValidationError
+from tmm_prob.human.visibility import VisibilityModel, VisibilityParams, binary_visibility, visibility_weights
+from tmm_prob.world.occupancy import OccupancyGrid
+
+EYE = np.array([[2.0, 2.0, 1.6]])
+
+
+@pytest.fixture(scope="module")
+def model(flat):
+    return VisibilityModel(flat)
+
+
+def test_ahead_behind_far_and_behind_a_wall(model):
+    objects = np.array([
+        [3.0, 2.0, 0.8],   # 1 m ahead
+        [1.0, 2.0, 0.8],   # 1 m behind
+        [3.8, 3.5, 0.8],   # ahead-left, same room
+        [6.0, 0.6, 0.8],   # other room, behind the wall (no line through the door)
+        [7.5, 2.0, 0.8],   # through the door, 5.5 m: range falloff
+    ])
+    w = model.weights(EYE, [0.0], objects)
+    assert w.shape == (1, 5)
+    assert w[0, 0] > 0.95
+    assert w[0, 1] < 1e-3
+    assert w[0, 2] > 0.8
+    assert w[0, 3] == 0.0
+    assert 0.05 < w[0, 4] < 0.9
+    vis = model.visible(EYE, [0.0], objects)
+    np.testing.assert_array_equal(vis[0], [True, False, True, False, True])
+
+
+def test_range_falloff_is_monotone(model):
+    xs = np.linspace(2.5, 3.9, 8)
+    objects = np.column_stack([xs, np.full(8, 2.0), np.full(8, 1.5)])
+    p = VisibilityParams(range_m=1.0, range_falloff_m=0.3)
+    w = VisibilityModel(model.grid, p).weights(EYE, [0.0], objects)[0]
+    assert np.all(np.diff(w) < 0)
+    assert w[0] > 0.9 and w[-1] < 2e-3
+
+
+def test_field_of_view_with_heading_uncertainty_matches_monte_carlo():
+    grid = OccupancyGrid(np.zeros((200, 200), dtype=bool), 0.05, (-5.0, -5.0, 0.0))
+    p = VisibilityParams(fov_deg=90.0, fov_falloff_deg=1e-3, vfov_deg=180.0, pitch_deg=0.0, range_m=100.0)
+    model = VisibilityModel(grid, p)
+    angles = np.linspace(-np.pi, np.pi, 13)[:-1]
+    objects = np.column_stack([2 * np.cos(angles), 2 * np.sin(angles), np.full(12, 1.6)])
+    sigma = 1.5
+    w = model.weights(np.array([[0.0, 0.0, 1.6]]), [0.3], objects, heading_sigma=[sigma])[0]
+    rng = np.random.default_rng(0)
+    h = 0.3 + rng.normal(0.0, sigma, 200_000)
+    rel = np.angle(np.exp(1j * (angles[None, :] - h[:, None])))
+    mc = np.mean(np.abs(rel) <= np.pi / 4, axis=0)
+    np.testing.assert_allclose(w, mc, atol=0.01)
+    # an unknown heading smears the cone to about fov / 360 everywhere
+    w_unknown = model.weights(np.array([[0.0, 0.0, 1.6]]), [0.3], objects, heading_sigma=[20.0])[0]
+    np.testing.assert_allclose(w_unknown, 0.25, atol=0.01)
+
+
+def test_objects_at_the_feet_are_less_visible(model):
+    objects = np.array([[2.6, 2.0, 1.2], [2.35, 2.0, 0.0]])
+    w = model.weights(EYE, [0.0], objects)[0]
+    assert w[0] > 0.95 and w[1] < 0.5
+
+
+def test_soft_shadow_at_a_door_edge(model):
+    # from (2, 0.6) towards the door edge at (4, 1.5): objects at x = 6 m behind the wall, sliding into view
+    ys = np.linspace(1.6, 3.5, 12)
+    eye = np.array([[2.0, 0.6, 1.6]])
+    objects = np.column_stack([np.full(12, 6.0), ys, np.full(12, 1.0)])
+    heading = np.arctan2(2.0 - 0.6, 4.0)
+    w = VisibilityModel(model.grid, VisibilityParams(object_radius_m=0.3)).weights(eye, [heading], objects)[0]
+    blocked = model.grid.segments_blocked(np.repeat(eye[:, :2], 12, axis=0), objects[:, :2])
+    assert np.all(w[blocked] == 0.0)
+    seen = w[~blocked]
+    assert len(seen) >= 2 and np.any((seen > 0.0) & (seen < 0.9 * seen.max()))
+
+
+def test_vectorised_equals_pose_by_pose_and_permutation(model):
+    rng = np.random.default_rng(1)
+    eyes = np.column_stack([rng.uniform(0.3, 7.7, 30), rng.uniform(0.3, 3.7, 30), np.full(30, 1.6)])
+    headings = rng.uniform(-np.pi, np.pi, 30)
+    sig = rng.uniform(0.0, 1.0, 30)
+    objects = np.column_stack([rng.uniform(0.2, 7.8, 40), rng.uniform(0.2, 3.8, 40), rng.uniform(0, 1.5, 40)])
+    w = model.weights(eyes, headings, objects, sig)
+    assert np.all((w >= 0) & (w <= 1)) and (w > 0.5).any()
+    rows = np.vstack([model.weights(eyes[i : i + 1], headings[i : i + 1], objects, sig[i : i + 1]) for i in range(30)])
+    np.testing.assert_allclose(w, rows, atol=1e-12)
+    perm = rng.permutation(40)
+    np.testing.assert_allclose(model.weights(eyes, headings, objects[perm], sig), w[:, perm], atol=1e-12)
+    np.testing.assert_allclose(visibility_weights(eyes, headings, objects, model.grid, heading_sigma=sig), w)
+    np.testing.assert_array_equal(binary_visibility(eyes, headings, objects, model.grid),
+                                  model.visible(eyes, headings, objects))
+
+
+def test_binary_visibility_agrees_with_the_grid_ray_cast(model):
+    """Inside the cone and range, the binary view is the grid's segment test (up to the end margin)."""
+    rng = np.random.default_rng(2)
+    eyes = np.column_stack([rng.uniform(0.3, 7.7, 20), rng.uniform(0.3, 3.7, 20), np.full(20, 1.6)])
+    objects = np.column_stack([rng.uniform(0.3, 7.7, 30), rng.uniform(0.3, 3.7, 30), np.full(30, 1.0)])
+    p = VisibilityParams(fov_deg=360.0, vfov_deg=180.0, pitch_deg=0.0, range_m=50.0, occlusion_end_margin_m=0.0)
+    vis = VisibilityModel(model.grid, p).visible(eyes, np.zeros(20), objects)
+    ii, jj = np.meshgrid(np.arange(20), np.arange(30), indexing="ij")
+    ref = ~model.grid.segments_blocked(eyes[ii.ravel(), :2], objects[jj.ravel(), :2]).reshape(20, 30)
+    assert np.mean(vis == ref) > 0.99
+
+
+def test_off_map_blocks(model):
+    w = model.weights(EYE, [np.pi], np.array([[-3.0, 2.0, 1.0]]))
+    assert w[0, 0] == 0.0
+
+
+def test_empty_inputs(model):
+    assert model.weights(np.zeros((0, 3)), np.zeros(0), np.ones((4, 3))).shape == (0, 4)
+    assert model.visible(EYE, [0.0], np.zeros((0, 3))).shape == (1, 0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [({"fov_deg": 400}, "fov_deg"), ({"range_m": 0}, "range_m"), ({"ray_step_cells": 2.0}, "ray_step_cells"),
+     ({"pitch_deg": 120}, "pitch_deg")],
+)
+def test_params_are_validated(kwargs, match):
+    with pytest.raises(ValidationError, match=match):
+        VisibilityParams(**kwargs)
+
+
+def test_inputs_are_validated(model):
+    with pytest.raises(ValidationError, match="eyes"):
+        model.weights(np.zeros((2, 2)), [0, 0], np.ones((1, 3)))
+    with pytest.raises(ValidationError, match="headings"):
+        model.weights(np.zeros((2, 3)), [0], np.ones((1, 3)))
+    with pytest.raises(ValidationError, match="objects"):
+        model.weights(np.zeros((1, 3)), [0], np.ones((1, 2)))
+    with pytest.raises(ValidationError, match="heading_sigma"):
+        model.weights(np.zeros((1, 3)), [0], np.ones((1, 3)), heading_sigma=[-1.0])
+    with pytest.raises(InputTypeError, match="grid"):
+        VisibilityModel(np.zeros((3, 3)))
+
+
+@pytest.mark.parametrize("sigma", [0.2, 1.0, 1.49, 1.51, 2.5, 4.0])
+def test_soft_window_is_continuous_across_its_two_formulas(sigma):
+    from tmm_prob.human.visibility import _soft_window
+
+    rng = np.random.default_rng(4)
+    delta = np.linspace(-np.pi, np.pi, 9)
+    h = rng.normal(0.0, sigma, 400_000)
+    rel = np.angle(np.exp(1j * (delta[None, :] + h[:, None])))
+    mc = np.mean(np.abs(rel) <= 1.0, axis=0)
+    np.testing.assert_allclose(_soft_window(delta, 1.0, np.full(9, sigma), wrap=True), mc, atol=6e-3)
