@@ -42,13 +42,13 @@ def sphere(center, radius, object_id: str = "ball_0", cls: str = "apple") -> Bod
 
 
 # person model, body frame: x forward, y left, z up; feet at the origin
-_PERSON_BOXES = [  # (centre, size)
-    ((0.0, 0.0, 1.175), (0.22, 0.40, 0.55)),   # torso 0.90 .. 1.45
-    ((0.0, 0.09, 0.45), (0.14, 0.13, 0.90)),   # left leg
-    ((0.0, -0.09, 0.45), (0.14, 0.13, 0.90)),  # right leg
-    ((0.0, 0.25, 1.15), (0.10, 0.09, 0.55)),   # left arm
-    ((0.0, -0.25, 1.15), (0.10, 0.09, 0.55)),  # right arm
-    ((0.0, 0.0, 1.50), (0.10, 0.10, 0.10)),    # neck
+_PERSON_CYLINDERS = [  # (centre, (semi-axis x, semi-axis y, height)): elliptic cylinders
+    ((0.0, 0.0, 1.175), (0.11, 0.20, 0.55)),   # torso 0.90 .. 1.45
+    ((0.0, 0.09, 0.45), (0.07, 0.065, 0.90)),  # left leg
+    ((0.0, -0.09, 0.45), (0.07, 0.065, 0.90)),  # right leg
+    ((0.0, 0.25, 1.15), (0.045, 0.045, 0.55)),  # left arm
+    ((0.0, -0.25, 1.15), (0.045, 0.045, 0.55)),  # right arm
+    ((0.0, 0.0, 1.50), (0.05, 0.05, 0.10)),    # neck
 ]
 _HEAD = ((0.0, 0.0, 1.62), 0.11)
 #: COCO-17 keypoints of the model (body frame): joints at the centre of the limbs, face points on the surface.
@@ -81,9 +81,9 @@ def person(position_xy, yaw: float, object_id: str = "person") -> tuple[list[Bod
     t = np.array([position_xy[0], position_xy[1], 0.0])
     verts, tris = [], []
     offset = 0
-    for c, s in _PERSON_BOXES:
-        m = o3d.geometry.TriangleMesh.create_box(*s)
-        v = np.asarray(m.vertices) - np.asarray(s) / 2.0 + np.asarray(c)
+    for c, (ax, ay, h) in _PERSON_CYLINDERS:
+        m = o3d.geometry.TriangleMesh.create_cylinder(radius=1.0, height=h, resolution=32)
+        v = np.asarray(m.vertices) * np.array([ax, ay, 1.0]) + np.asarray(c)
         verts.append(v)
         tris.append(np.asarray(m.triangles) + offset)
         offset += len(v)

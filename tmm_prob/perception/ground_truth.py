@@ -178,7 +178,7 @@ class GroundTruthPerception(PerceptionBase):
             if kp.shape != (17, 3):
                 self.stats["person_bad_keypoints"] += 1
             else:
-                uv, visible = project_keypoints(kp, frame.camera, T, depth, p.person.occlusion_tol_m)
+                uv, visible = project_keypoints(kp, frame.camera, T, depth, p.person.occlusion_tolerances())
                 if np.any(visible):
                     s = sighting_from_keypoints(
                         uv, visible, depth, frame.camera, T, pose_cov, frame.t, p.person, person_mask,

@@ -465,7 +465,7 @@ class NoiseModelPerception(PerceptionBase):
         if kp.shape != (17, 3):
             self.stats["person_bad_keypoints"] += 1
             return []
-        uv, visible = project_keypoints(kp, frame.camera, T, true_depth, p.person.occlusion_tol_m)
+        uv, visible = project_keypoints(kp, frame.camera, T, true_depth, p.person.occlusion_tolerances())
         if not np.any(visible):
             return []
         report.person_candidate = True

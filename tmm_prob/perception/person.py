@@ -51,6 +51,7 @@ __all__ = [
     "project_keypoints",
     "lift_keypoints",
     "torso_gaze",
+    "refine_torso_joints",
     "sighting_from_keypoints",
 ]
 
@@ -81,6 +82,9 @@ class PersonParams:
     occlusion_tol_m : float
         A keypoint is occluded when the depth image at its pixel is nearer than the
         keypoint by more than this, metres (default 0.2: joints lie ~0.1 m inside the body).
+    face_occlusion_tol_m : float
+        The same for the face keypoints (nose, eyes, ears), which lie on the surface, metres
+        (default 0.05).
     depth_window_px : int
         Half-size of the window around a keypoint whose depth is sampled, pixels (default 2).
     nearest_surface_tol_m : float
@@ -104,11 +108,20 @@ class PersonParams:
     torso_height_m : float
         Shoulder-to-hip height; a quarter of it is the vertical 1-sigma added to the position
         when not all four torso joints are seen (default 0.5).
+    torso_half_width_m, torso_half_depth_m : float
+        Semi-axes of the elliptic torso cross-section used to place the shoulder and hip
+        joints behind the visible surface, metres (defaults 0.2 and 0.11, an adult's chest).
+    torso_refine_iterations : int
+        Iterations of that model-based refinement (0 = constant ``joint_depth_offset_m``; default 3).
+    ear_nose_angle_deg : float
+        Angle between the ear-to-nose vector and the facing direction, for the head
+        fallback with one ear visible, degrees (default 45).
     """
 
     min_keypoints: int = 5
     min_torso_keypoints: int = 3
-    occlusion_tol_m: float = 0.2
+    occlusion_tol_m: float = 0.16
+    face_occlusion_tol_m: float = 0.05
     depth_window_px: int = 2
     nearest_surface_tol_m: float = 0.15
     keypoint_sigma_px: float = 2.0
@@ -120,17 +133,30 @@ class PersonParams:
     head_gaze_sigma_rad: float = 0.5
     allow_head_gaze: bool = True
     torso_height_m: float = 0.5
+    torso_half_width_m: float = 0.2
+    torso_half_depth_m: float = 0.11
+    torso_refine_iterations: int = 3
+    ear_nose_angle_deg: float = 45.0
+
+    def occlusion_tolerances(self) -> np.ndarray:
+        """Per-keypoint occlusion tolerance (17,), metres: face keypoints on the surface, joints inside."""
+        tol = np.full(17, self.occlusion_tol_m)
+        tol[list(FACE)] = self.face_occlusion_tol_m
+        return tol
 
     def __post_init__(self) -> None:
         if not 3 <= self.min_torso_keypoints <= 4:
             raise ValidationError(f"min_torso_keypoints must be 3 or 4, got {self.min_torso_keypoints!r}")
         if self.min_keypoints < 1:
             raise ValidationError(f"min_keypoints must be >= 1, got {self.min_keypoints!r}")
+        if self.torso_refine_iterations < 0:
+            raise ValidationError(f"torso_refine_iterations must be >= 0, got {self.torso_refine_iterations!r}")
         if self.depth_window_px < 0:
             raise ValidationError(f"depth_window_px must be >= 0, got {self.depth_window_px!r}")
-        for name in ("occlusion_tol_m", "nearest_surface_tol_m", "keypoint_sigma_px", "joint_depth_offset_m",
+        for name in ("occlusion_tol_m", "face_occlusion_tol_m", "nearest_surface_tol_m", "keypoint_sigma_px", "joint_depth_offset_m",
                      "body_depth_sigma_m", "depth_sigma_base_m", "depth_sigma_quad_per_m",
-                     "gaze_model_sigma_rad", "head_gaze_sigma_rad", "torso_height_m"):
+                     "gaze_model_sigma_rad", "head_gaze_sigma_rad", "torso_height_m", "torso_half_width_m",
+                     "torso_half_depth_m", "ear_nose_angle_deg"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ValidationError(f"{name} must be finite and >= 0, got {value!r}")
@@ -141,7 +167,7 @@ def project_keypoints(
     camera: CameraIntrinsics,
     T_world_cam: np.ndarray,
     depth: np.ndarray,
-    occlusion_tol_m: float = 0.2,
+    occlusion_tol_m: float | np.ndarray = 0.16,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pixel coordinates of true 3-D keypoints and which of them the camera sees.
 
@@ -153,7 +179,8 @@ def project_keypoints(
         The camera.
     depth : ndarray, shape (H, W)
         Metric z-depth; a keypoint is occluded when the depth at its pixel is nearer
-        than the keypoint by more than ``occlusion_tol_m``, and unverifiable (not
+        than the keypoint by more than ``occlusion_tol_m`` (metres; a scalar or one per
+        keypoint, see :meth:`PersonParams.occlusion_tolerances`), and unverifiable (not
         visible) when that pixel has no return.
 
     Returns
@@ -172,7 +199,8 @@ def project_keypoints(
         col = np.floor(uv[idx, 0]).astype(int)
         row = np.floor(uv[idx, 1]).astype(int)
         d = np.asarray(depth, dtype=float)[row, col]
-        ok = valid_depth_mask(d) & (d >= z[idx] - occlusion_tol_m)
+        tol = np.broadcast_to(np.asarray(occlusion_tol_m, dtype=float), (kp.shape[0],))[idx]
+        ok = valid_depth_mask(d) & (d >= z[idx] - tol)
         visible[idx] = ok
     uv[~finite] = np.nan
     return uv, visible
@@ -292,18 +320,88 @@ def torso_gaze(points_world: np.ndarray) -> np.ndarray | None:
     return n / np.linalg.norm(n)
 
 
-def _head_gaze(points_world: np.ndarray) -> np.ndarray | None:
-    """Floor-plane head direction: nose minus the mean of the visible ears (fallback gaze)."""
+def _head_gaze(points_world: np.ndarray, ear_nose_angle_deg: float = 45.0) -> np.ndarray | None:
+    """Floor-plane head direction (fallback gaze): nose minus mid-ears, or the ear-to-nose vector turned
+    by ``ear_nose_angle_deg`` towards the ear's side when one ear is seen."""
     P = points_world
     if not np.all(np.isfinite(P[NOSE])):
         return None
-    ears = [k for k in (LEFT_EAR, RIGHT_EAR) if np.all(np.isfinite(P[k]))]
-    if not ears:
+    ok = [np.all(np.isfinite(P[k])) for k in (LEFT_EAR, RIGHT_EAR)]
+    if all(ok):
+        g = P[NOSE] - 0.5 * (P[LEFT_EAR] + P[RIGHT_EAR])
+    elif any(ok):
+        ear, sign = (LEFT_EAR, 1.0) if ok[0] else (RIGHT_EAR, -1.0)
+        v = P[NOSE] - P[ear]
+        a = sign * np.radians(ear_nose_angle_deg)  # the left ear's vector points forward-right: turn left
+        g = np.array([np.cos(a) * v[0] - np.sin(a) * v[1], np.sin(a) * v[0] + np.cos(a) * v[1], 0.0])
+    else:
         return None
-    g = P[NOSE] - P[ears].mean(axis=0)
     g[2] = 0.0
     norm = float(np.linalg.norm(g))
     return None if norm < 1e-3 else g / norm
+
+
+def refine_torso_joints(
+    points_world: np.ndarray, rays_world: np.ndarray, surface_world: np.ndarray, params: PersonParams
+) -> np.ndarray:
+    """Place the shoulder and hip joints behind the visible surface with an elliptic torso model.
+
+    A joint lies inside the body; how far behind the surface seen at its
+    pixel depends on the torso's orientation (a far shoulder seen past the
+    chest lies deeper behind it than a near one seen on the flank).  Starting
+    from the current joints, each iteration estimates the torso plane, models
+    the torso cross-section as an ellipse (semi-axes ``torso_half_width_m``,
+    ``torso_half_depth_m``) centred on it, intersects each joint's ray with
+    that ellipse, and moves the joint to ``surface + distance * ray``.
+
+    Parameters
+    ----------
+    points_world : ndarray, shape (17, 3)
+        Current keypoints (NaN rows where not lifted).
+    rays_world : ndarray, shape (17, 3)
+        Unit viewing rays of the keypoints, world frame.
+    surface_world : ndarray, shape (17, 3)
+        Surface points seen at the keypoints' pixels.
+
+    Returns
+    -------
+    ndarray, shape (17, 3)
+        The keypoints with refined torso joints.
+    """
+    P = np.asarray(points_world, dtype=float).copy()
+    torso = [k for k in TORSO if np.all(np.isfinite(P[k]))]
+    for _ in range(params.torso_refine_iterations):
+        f = torso_gaze(P)
+        if f is None:
+            break
+        fh = np.array([f[0], f[1], 0.0])
+        if np.linalg.norm(fh) < 1e-6:
+            break
+        fh /= np.linalg.norm(fh)
+        left = np.cross(_UP, fh)
+        mids = [0.5 * (P[a] + P[b]) @ left for a, b in ((LEFT_SHOULDER, RIGHT_SHOULDER), (LEFT_HIP, RIGHT_HIP))
+                if a in torso and b in torso]
+        if not mids:
+            break
+        c_lat = float(np.mean(mids))
+        new = P.copy()
+        for k in torso:
+            x = float(P[k] @ left) - c_lat
+            a = max(params.torso_half_width_m, abs(x) + 0.01)
+            b = max(params.torso_half_depth_m, 1e-3)
+            d = rays_world[k]
+            dx, dy = float(d @ left), float(d @ fh)
+            nh = float(np.hypot(dx, dy))
+            if nh < 1e-6:
+                continue
+            dx, dy = dx / nh, dy / nh
+            A = dx * dx / a**2 + dy * dy / b**2
+            B = -2.0 * x * dx / a**2
+            C = x * x / a**2 - 1.0
+            t = (-B + np.sqrt(max(B * B - 4.0 * A * C, 0.0))) / (2.0 * A)
+            new[k] = surface_world[k] + (t / nh) * d
+        P = new
+    return P
 
 
 def _gaze_sigma(points_world: np.ndarray, covs_world: np.ndarray, gaze: np.ndarray) -> float:
@@ -379,11 +477,17 @@ def sighting_from_keypoints(
     pts_w = np.full((17, 3), np.nan)
     pts_w[lifted] = transform_points(T, pts_c[lifted])
     covs_w = np.einsum("ij,kjl,ml->kim", R, np.nan_to_num(covs_c), R)
+    if len(torso) >= 3 and params.torso_refine_iterations > 0:
+        rays_c = pts_c / np.linalg.norm(pts_c, axis=1, keepdims=True)
+        rays_w = rays_c @ R.T
+        surface_w = pts_w - params.joint_depth_offset_m * rays_w
+        pts_w = refine_torso_joints(pts_w, rays_w, surface_w, params)
+        pts_c[lifted] = transform_points(invert_pose(T), pts_w[lifted])
     gaze = torso_gaze(pts_w) if len(torso) >= params.min_torso_keypoints else None
     if gaze is not None:
         sigma = _gaze_sigma(pts_w, covs_w, gaze)
         sigma = float(np.hypot(sigma, params.gaze_model_sigma_rad))
-    elif params.allow_head_gaze and (gaze := _head_gaze(pts_w)) is not None:
+    elif params.allow_head_gaze and (gaze := _head_gaze(pts_w, params.ear_nose_angle_deg)) is not None:
         stats["person_head_gaze"] += 1
         sigma = params.head_gaze_sigma_rad
     else:
