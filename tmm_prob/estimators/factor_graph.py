@@ -121,6 +121,9 @@ logger = logging.getLogger(__name__)
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
+#: From this many stale landmarks on, one joint marginal query replaces the single ones.
+_JOINT_QUERY_MIN = 8
+
 
 @dataclass(frozen=True)
 class FactorGraphParams:
@@ -403,18 +406,28 @@ class FactorGraphEstimator:
         return k in self._window.landmarks and self._version[k] != self._graph_version
 
     def _refresh(self, indices) -> None:
-        """Re-query the marginals of the given objects where they are stale."""
+        """Re-query the marginals of the given objects where they are stale.
+
+        A handful is queried one by one (``marginalCovariance``); a larger batch in one
+        ``jointMarginalCovariance`` call, which costs about as much as a few single queries.
+        """
         w = self._window
-        for k in indices:
-            k = int(k)
-            if not self._stale(k):
-                continue
-            key = w.landmarks[k]
+        todo = [int(k) for k in dict.fromkeys(int(k) for k in indices) if self._stale(int(k))]
+        if not todo:
+            return
+        keys = [w.landmarks[k] for k in todo]
+        if len(todo) >= _JOINT_QUERY_MIN:
+            joint = w.isam.jointMarginalCovariance(gtsam.KeyVector(keys))
+            covs = [joint.at(key, key) for key in keys]
+            self.stats["joint_marginal_queries"] += 1
+        else:
+            covs = [w.isam.marginalCovariance(key) for key in keys]
+        for k, key, P in zip(todo, keys, covs):
+            P = np.asarray(P, dtype=float)
             self._mu_q[k] = w.isam.calculateEstimatePoint3(key)
-            P = np.asarray(w.isam.marginalCovariance(key), dtype=float)
             self._P_q[k] = 0.5 * (P + P.T)
             self._version[k] = self._graph_version
-            self.stats["marginal_queries"] += 1
+        self.stats["marginal_queries"] += len(todo)
 
     def _object_gaussian(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Reported (mean, cov) of object ``k``: the position ``p`` given the landmark ``q`` (bias model)."""
@@ -544,6 +557,7 @@ class FactorGraphEstimator:
             if det is not None:
                 by_class.setdefault(det.cls, []).append(det)
 
+        self._refresh_candidates(by_class)
         decisions: list[tuple[_Detection, str, int | None]] = []
         for cls, dets in by_class.items():
             decisions.extend(self._associate(cls, dets))
@@ -551,7 +565,10 @@ class FactorGraphEstimator:
         assigned = self._apply(decisions, t, result)
         if sensor is not None:
             self._negative_information(sensor, assigned)
-        for k in np.flatnonzero((self._p_exist < p.missing_threshold) & ~self._missing):
+        below = (self._p_exist < p.missing_threshold) & ~self._missing
+        if assigned:
+            below[list(assigned)] = False  # an object seen in this frame is tracked, whatever its persistence
+        for k in np.flatnonzero(below):
             self._missing[k] = True
             result.missing.append(self._ids[k])
             self.stats["became_missing"] += 1
@@ -650,19 +667,30 @@ class FactorGraphEstimator:
         logdet = 2.0 * np.log(np.diagonal(L, axis1=2, axis2=3)).sum(axis=2)
         return d2, logdet
 
+    def _refresh_candidates(self, by_class: dict[str, list[_Detection]]) -> None:
+        """Re-query, in one batch, the stale marginals of the objects a detection could match.
+
+        A candidate is an object of a detected class whose stale marginal already puts some
+        detection within ``coarse_gate_factor`` times the gate; the others cannot match.
+        """
+        todo: list[np.ndarray] = []
+        for cls, dets in by_class.items():
+            members = self._class_members[cls]
+            stale = np.array([self._stale(int(k)) for k in members], dtype=bool)
+            if not stale.any():
+                continue
+            d2, _ = self._match_terms(members[stale], np.array([d.z for d in dets]), np.array([d.R for d in dets]))
+            near = d2.min(axis=0) <= self.params.coarse_gate_factor * self._gate
+            todo.append(members[stale][near])
+        if todo:
+            self._refresh(np.concatenate(todo))
+
     def _associate(self, cls: str, dets: list[_Detection]) -> list[tuple[_Detection, str, int | None]]:
         p = self.params
         members = self._class_members[cls]
         Z = np.array([d.z for d in dets])
         Rs = np.array([d.R for d in dets])
         d2, logdet = self._match_terms(members, Z, Rs)
-        stale = np.array([self._stale(int(k)) for k in members], dtype=bool)
-        if stale.any():
-            near = stale & (d2.min(axis=0) <= p.coarse_gate_factor * self._gate)
-            if near.any():
-                self._refresh(members[near])
-                d2_new, logdet_new = self._match_terms(members[near], Z, Rs)
-                d2[:, near], logdet[:, near] = d2_new, logdet_new
         pe = self._p_exist[members]
         log_miss = np.log(pe * (1.0 - p.detection_probability) + (1.0 - pe))
         match = 0.5 * (d2 + logdet + 3.0 * _LOG_2PI) - np.log(pe)[None] - self._log_pd + log_miss[None]

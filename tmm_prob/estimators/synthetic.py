@@ -260,3 +260,119 @@ class SyntheticCamera:
         cov = 0.5 * (cov + cov.T)
         return Observation(cls, mean, cov, 1.0, float(t), pc, cov_cam, T_est.copy(), p.pose_cov.copy(),
                            n_points=100, source_id=source)
+
+
+def _separated_points(rng: np.random.Generator, n: int, low: np.ndarray, high: np.ndarray, min_sep_m: float,
+                      avoid: np.ndarray | None = None, max_tries: int = 10000) -> np.ndarray:
+    """``n`` uniform points in a box, pairwise (and from ``avoid``) at least ``min_sep_m`` apart (floor plane)."""
+    pts: list[np.ndarray] = []
+    others = [] if avoid is None else [a for a in np.asarray(avoid, dtype=float).reshape(-1, 3)]
+    for _ in range(max_tries):
+        if len(pts) == n:
+            break
+        x = rng.uniform(low, high)
+        if all(np.hypot(*(x - q)[:2]) >= min_sep_m for q in pts + others):
+            pts.append(x)
+    if len(pts) < n:
+        raise ValidationError(f"could not place {n} points {min_sep_m} m apart in the box {low}..{high}")
+    return np.array(pts)
+
+
+def _view_of(cam: SyntheticCamera, target: np.ndarray, positions: np.ndarray, avoid: np.ndarray,
+             rng: np.random.Generator, distance_m: float = 1.6, height_m: float = 1.3) -> np.ndarray:
+    """A camera pose looking at ``target`` from ``distance_m`` away that does not see ``avoid`` (best effort)."""
+    best = None
+    for _ in range(64):
+        a = rng.uniform(-np.pi, np.pi)
+        pos = np.array([target[0] + distance_m * np.cos(a), target[1] + distance_m * np.sin(a), height_m])
+        T = look_at(pos, target)
+        vis, _ = cam.visible(np.vstack([target, avoid]), T)
+        if vis[0] and not vis[1:].any():
+            return T
+        if best is None and vis[0]:
+            best = T
+    return best if best is not None else look_at(np.array([target[0] - distance_m, target[1], height_m]), target)
+
+
+def relocation_trial(
+    make_estimator,
+    rng: np.random.Generator,
+    order: str = "old_first",
+    n_same: int = 3,
+    n_other: int = 5,
+    sensor: SyntheticSensorParams | None = None,
+    frames_per_view: int = 8,
+) -> dict:
+    """One randomised relocation trial: ``n_same`` instances of a class, one moved while out of view.
+
+    The robot first sweeps the room (everything seen in place), then one
+    instance is moved to a random place at least 1 m from every other object.
+    With ``order="old_first"`` the robot looks at the old place (now empty),
+    then at the new place; with ``"new_first"`` it looks at the new place,
+    then at the old place; ``"new_old_new"`` looks at the new place again
+    afterwards.  Views are chosen so that the other place is out of view.
+
+    Parameters
+    ----------
+    make_estimator : callable
+        ``make_estimator()`` returns a fresh estimator (the protocol of :mod:`tmm_prob.estimators.base`).
+    rng : numpy.random.Generator
+    order : {"old_first", "new_first", "new_old_new"}
+    n_same, n_other : int
+        Instances of the contested class and distractor objects of other classes.
+    sensor : SyntheticSensorParams, optional
+    frames_per_view : int
+        Frames spent at each view.
+
+    Returns
+    -------
+    dict
+        ``resolved`` (bool: the moved object's own id ends within 0.3 m of the new place and no other
+        instance of its class does), ``moved_id``, ``closest_id`` (the id nearest the new place at the end),
+        ``error_m`` (distance of the moved id's estimate from the new place).
+    """
+    from ..belief import BeliefState
+
+    if order not in ("old_first", "new_first", "new_old_new"):
+        raise ValidationError(f"order must be 'old_first', 'new_first' or 'new_old_new', got {order!r}")
+    sensor = SyntheticSensorParams() if sensor is None else sensor
+    classes = ["mug"] * n_same + [f"thing{k}" for k in range(n_other)]
+    ids = [f"mug_{k}" for k in range(n_same)] + [f"thing{k}_0" for k in range(n_other)]
+    low, high = np.array([0.5, 0.5, 0.6]), np.array([5.5, 4.5, 1.0])
+    pos = _separated_points(rng, len(classes), low, high, 0.8)
+    truth0 = BeliefState.from_arrays(ids, classes, pos)
+    cam = SyntheticCamera(sensor, classes, rng, ids)
+    est = make_estimator()
+    est.initialize(truth0)
+    t = 0.0
+    dt = 0.1
+    # sweep the room from two corners
+    for corner, target in (((-0.8, -0.8, 1.4), (3.5, 3.0, 0.8)), ((6.8, 5.8, 1.4), (2.5, 2.0, 0.8))):
+        for f in range(frames_per_view):
+            jitter = rng.normal(0.0, 0.3, 3) * [1, 1, 0]
+            obs, sv = cam.observe(pos, look_at(np.array(corner), np.array(target) + jitter), t)
+            est.update(obs, t, sv)
+            t += dt
+    moved = int(rng.integers(n_same))
+    old = pos[moved].copy()
+    new = _separated_points(rng, 1, low, high, 1.2, avoid=np.delete(pos, moved, axis=0))[0]
+    while np.hypot(*(new - old)[:2]) < 1.5:
+        new = _separated_points(rng, 1, low, high, 1.2, avoid=np.delete(pos, moved, axis=0))[0]
+    t += 30.0  # the robot was away while the object moved
+    pos_after = pos.copy()
+    pos_after[moved] = new
+    views = {"old": _view_of(cam, old, pos_after, new[None], rng), "new": _view_of(cam, new, pos_after, old[None], rng)}
+    sequence = {"old_first": ("old", "new"), "new_first": ("new", "old"), "new_old_new": ("new", "old", "new")}[order]
+    for name in sequence:
+        for f in range(frames_per_view):
+            T = views[name].copy()
+            T[:3, 3] += rng.normal(0.0, 0.02, 3)
+            obs, sv = cam.observe(pos_after, T, t)
+            est.update(obs, t, sv)
+            t += dt
+    b = est.belief()
+    mug_ids = ids[:n_same]
+    d = np.array([np.linalg.norm(b[i].mean - new) for i in mug_ids])
+    closest = mug_ids[int(np.argmin(d))]
+    resolved = bool(d[moved] <= 0.3 and np.all(np.delete(d, moved) > 0.3))
+    return {"resolved": resolved, "moved_id": mug_ids[moved], "closest_id": closest, "error_m": float(d[moved])}
