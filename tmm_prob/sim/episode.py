@@ -1,0 +1,409 @@
+"""Episodes: what a simulation run produces, and its on-disk format (JSON + ``.npz``, versioned, no pickle).
+
+Directory layout (format ``tmm_prob.episode``, version :data:`EPISODE_FORMAT_VERSION`;
+documented in ``tmm_prob/sim/SCHEMA.md``)::
+
+    episode.json        header: format, format_version, config, the household document,
+                        object ids/classes/instance values, initial beliefs, tidy state, events
+    steps.json          per step: t, poses (true and as localised), camera poses, keypoints,
+                        visibility, true object positions, the person's belief
+    map.yaml, map.pgm   the occupancy grid (ROS map_server format)
+    frames/             only with save_frames=True: robot_000000.npz, person_000000.npz, ...
+                        each with rgb (H, W, 3) uint8, depth (H, W) float32 metres (0 = no return),
+                        instance (H, W) int32 (0 = background)
+
+:func:`load_episode` raises :class:`~tmm_prob.errors.FormatError` with a one-line
+message for a directory that is not an episode, unreadable JSON, or another version.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..belief import BeliefState, ObjectBelief
+from ..errors import FormatError, InputTypeError
+from ..observation import Frame
+from ..world.geometry import CameraIntrinsics
+from ..world.occupancy import OccupancyGrid, load_map, save_map
+from .agents import RobotPose
+from .household import Household, parse_household
+from .person import PersonPose
+
+__all__ = ["EPISODE_FORMAT_VERSION", "RelocationEvent", "EpisodeStep", "Episode", "save_episode", "load_episode"]
+
+logger = logging.getLogger(__name__)
+
+#: Version of the directory format written by :func:`save_episode`.
+EPISODE_FORMAT_VERSION = 1
+_FORMAT = "tmm_prob.episode"
+
+
+@dataclass(frozen=True)
+class RelocationEvent:
+    """One object relocation.
+
+    Attributes
+    ----------
+    t : float
+        When the object was put down, seconds (``0.0`` for the relocations of
+        the ParentsAreOut set-up, which happen before the episode starts).
+    t_pick : float
+        When it was picked up (equal to ``t`` for set-up relocations).
+    object_id : str
+    from_surface, to_surface : str
+        Surface ids (``furniture`` or ``furniture/shelf<k>``).
+    from_position, to_position : tuple of float
+        Object centres, metres, world frame.
+    by : str
+        ``"person"``, ``"robot"`` or ``"setup"`` (moved while the person was away).
+    """
+
+    t: float
+    t_pick: float
+    object_id: str
+    from_surface: str
+    to_surface: str
+    from_position: tuple[float, float, float]
+    to_position: tuple[float, float, float]
+    by: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "t": self.t, "t_pick": self.t_pick, "object_id": self.object_id, "from_surface": self.from_surface,
+            "to_surface": self.to_surface, "from_position": list(self.from_position),
+            "to_position": list(self.to_position), "by": self.by,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> RelocationEvent:
+        return cls(float(d["t"]), float(d["t_pick"]), d["object_id"], d["from_surface"], d["to_surface"],
+                   tuple(d["from_position"]), tuple(d["to_position"]), d["by"])
+
+
+@dataclass
+class EpisodeStep:
+    """Everything about one time step.
+
+    Attributes
+    ----------
+    t : float
+        Seconds from the start.
+    robot_frame : Frame or None
+        The robot's RGB-D + instance frame.  ``T_world_cam`` is the *localised*
+        pose (the true one perturbed by the localisation noise, whose covariance is
+        ``pose_cov``); ``person_keypoints`` are the true 3-D COCO-17 keypoints.
+        None when simulated with ``render=False`` or loaded without frames.
+    person_frame : Frame or None
+        The person's head camera (true pose, ``pose_cov`` None); the person's own body is not rendered.
+    true_state : BeliefState
+        β_true: every object's true centre (carried objects at the carrier's hand).
+        Steps share one instance while nothing moves: treat it as read-only.
+    person_belief : BeliefState
+        β_human, ground truth: the deterministic estimator (Algorithm 1) fed the person's own perception.
+    person_pose : PersonPose
+        Body x, y, yaw, head yaw and pitch (relative to the body), gait.
+    robot_pose : RobotPose
+        True base pose and camera pan/tilt.
+    person_keypoints : ndarray, shape (17, 3)
+        True COCO-17 keypoints, world frame.
+    robot_T_world_cam : ndarray, shape (4, 4)
+        True robot camera pose.
+    person_T_world_cam : ndarray, shape (4, 4)
+        True person head-camera pose.
+    visible_to_person : set of str
+        Objects with at least ``min_object_pixels`` pixels in the person's camera.
+    person_visible_to_robot : bool
+        At least ``min_keypoints`` keypoints inside the robot's image, within range, not occluded by the scene.
+    n_keypoints_visible : int
+    carried : dict of str -> str
+        Object id -> agent carrying it at this step.
+    """
+
+    t: float
+    robot_frame: Frame | None
+    person_frame: Frame | None
+    true_state: BeliefState
+    person_belief: BeliefState
+    person_pose: PersonPose
+    robot_pose: RobotPose
+    person_keypoints: np.ndarray
+    robot_T_world_cam: np.ndarray
+    person_T_world_cam: np.ndarray
+    visible_to_person: set[str]
+    person_visible_to_robot: bool
+    n_keypoints_visible: int = 0
+    carried: dict[str, str] = field(default_factory=dict)
+    robot_T_world_cam_localised: np.ndarray | None = None
+
+
+@dataclass
+class Episode:
+    """A simulated episode (see :func:`tmm_prob.sim.simulate`).
+
+    Attributes
+    ----------
+    config : dict
+        ``scenario``, ``seed``, ``household``, ``duration_s``, ``rate_hz``, ``camera`` (intrinsics dict),
+        ``render``, and the simulation parameters.
+    household : Household
+    grid : OccupancyGrid
+        Walls and furniture, 5 cm cells (not inflated).
+    initial_robot_belief : BeliefState
+        The robot's β_initial (the true state at t = 0; for ParentsAreOut: the shuffled truth).
+    initial_person_belief : BeliefState
+        The person's belief at t = 0 (for ParentsAreOut: the tidy state).
+    tidy_state : BeliefState
+        The objects on their home surfaces.
+    steps : list of EpisodeStep
+    events : list of RelocationEvent
+    instance_labels : dict of int -> (object_id, cls)
+        What each instance value is; the person is ``("person_0", "person")``.
+    stats : Counter
+        Counters of the run (e.g. ``scene_rebuilds``, ``relocation_failed``).
+    """
+
+    config: dict
+    household: Household
+    grid: OccupancyGrid
+    initial_robot_belief: BeliefState
+    initial_person_belief: BeliefState
+    tidy_state: BeliefState
+    steps: list[EpisodeStep]
+    events: list[RelocationEvent]
+    instance_labels: dict[int, tuple[str, str]]
+    stats: Counter = field(default_factory=Counter)
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.array([s.t for s in self.steps])
+
+    @property
+    def object_ids(self) -> list[str]:
+        return self.tidy_state.ids
+
+    def person_visible_fraction(self) -> float:
+        """Fraction of steps in which the person is visible to the robot."""
+        if not self.steps:
+            return 0.0
+        return float(np.mean([s.person_visible_to_robot for s in self.steps]))
+
+    def moved_fraction(self, tol_m: float = 0.05) -> float:
+        """Fraction of objects whose initial true location differs from the tidy one by more than ``tol_m``."""
+        a = self.initial_robot_belief.positions(self.object_ids)
+        b = self.tidy_state.positions(self.object_ids)
+        return float(np.mean(np.linalg.norm(a - b, axis=1) > tol_m))
+
+
+# Serialisation ------------------------------------------------------------------------------------
+def _belief_arrays(b: BeliefState, ids: list[str]) -> dict[str, Any]:
+    return {"mean": np.round(b.positions(ids), 6).tolist()}
+
+
+def _person_belief_dict(b: BeliefState, ids: list[str]) -> dict[str, Any]:
+    objs = [b[i] for i in ids]
+    return {
+        "mean": np.round(np.array([o.mean for o in objs]), 6).tolist(),
+        "last_seen": [o.last_seen for o in objs],
+        "n_obs": [o.n_obs for o in objs],
+    }
+
+
+def _pose_list(T: np.ndarray) -> list[float]:
+    return np.round(np.asarray(T, dtype=float), 9).ravel().tolist()
+
+
+def save_episode(episode: Episode, directory: str | Path, save_frames: bool = False) -> Path:
+    """Write ``episode`` to ``directory`` (created if needed) in the documented open format.
+
+    Parameters
+    ----------
+    episode : Episode
+    directory : str or Path
+    save_frames : bool
+        Also write every frame's images as ``frames/<agent>_<step>.npz`` (compressed).
+
+    Returns
+    -------
+    Path
+        The directory.
+    """
+    if not isinstance(episode, Episode):
+        raise InputTypeError(f"episode must be an Episode, got {type(episode).__name__}")
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    ids = episode.object_ids
+    header = {
+        "format": _FORMAT,
+        "format_version": EPISODE_FORMAT_VERSION,
+        "config": episode.config,
+        "household": episode.household.data,
+        "objects": {"ids": ids, "classes": episode.tidy_state.class_labels(ids)},
+        "instance_labels": {str(k): list(v) for k, v in episode.instance_labels.items()},
+        "initial_robot_belief": episode.initial_robot_belief.to_dict(),
+        "initial_person_belief": episode.initial_person_belief.to_dict(),
+        "tidy_state": episode.tidy_state.to_dict(),
+        "events": [e.to_dict() for e in episode.events],
+        "stats": dict(episode.stats),
+        "n_steps": len(episode.steps),
+        "frames_saved": bool(save_frames),
+    }
+    steps = []
+    for k, s in enumerate(episode.steps):
+        rf = s.robot_frame
+        steps.append({
+            "t": s.t,
+            "robot_pose": [s.robot_pose.x, s.robot_pose.y, s.robot_pose.yaw, s.robot_pose.camera_yaw,
+                           s.robot_pose.camera_pitch, s.robot_pose.camera_height_m],
+            "person_pose": [s.person_pose.x, s.person_pose.y, s.person_pose.yaw, s.person_pose.head_yaw,
+                            s.person_pose.head_pitch, s.person_pose.gait_phase, s.person_pose.gait_amplitude],
+            "robot_T_world_cam": _pose_list(s.robot_T_world_cam),
+            "robot_T_world_cam_localised": None if s.robot_T_world_cam_localised is None
+            else _pose_list(s.robot_T_world_cam_localised),
+            "robot_pose_cov": None if rf is None or rf.pose_cov is None else np.asarray(rf.pose_cov).ravel().tolist(),
+            "person_T_world_cam": _pose_list(s.person_T_world_cam),
+            "person_keypoints": np.round(s.person_keypoints, 6).tolist(),
+            "visible_to_person": sorted(s.visible_to_person),
+            "person_visible_to_robot": bool(s.person_visible_to_robot),
+            "n_keypoints_visible": int(s.n_keypoints_visible),
+            "carried": s.carried,
+            "true_state": _belief_arrays(s.true_state, ids),
+            "person_belief": _person_belief_dict(s.person_belief, ids),
+        })
+        if save_frames:
+            fdir = out / "frames"
+            fdir.mkdir(exist_ok=True)
+            for name, fr in (("robot", s.robot_frame), ("person", s.person_frame)):
+                if fr is None:
+                    continue
+                arrays = {"depth": fr.depth, "instance": fr.instance}
+                if fr.rgb is not None:
+                    arrays["rgb"] = fr.rgb
+                np.savez_compressed(fdir / f"{name}_{k:06d}.npz", **arrays)
+    (out / "episode.json").write_text(json.dumps(header))
+    (out / "steps.json").write_text(json.dumps({"format": _FORMAT, "format_version": EPISODE_FORMAT_VERSION,
+                                                "steps": steps}))
+    save_map(episode.grid, out / "map.yaml")
+    return out
+
+
+def _read_json(path: Path, what: str) -> dict:
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FormatError(f"{path.parent} is not an episode directory: {path.name} is missing") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FormatError(f"cannot read the episode {what} {path}: {str(exc).splitlines()[0]}") from None
+    if not isinstance(data, dict) or data.get("format") != _FORMAT:
+        raise FormatError(f"{path} is not a tmm_prob episode file (field 'format' must be {_FORMAT!r})")
+    if data.get("format_version") != EPISODE_FORMAT_VERSION:
+        raise FormatError(
+            f"{path}: episode format_version {data.get('format_version')!r} is not supported "
+            f"(this version reads {EPISODE_FORMAT_VERSION})"
+        )
+    return data
+
+
+def load_episode(directory: str | Path, load_frames: bool = True) -> Episode:
+    """Read an episode written by :func:`save_episode`.
+
+    Parameters
+    ----------
+    directory : str or Path
+    load_frames : bool
+        Load the saved images (when the episode has them) into the steps' frames.
+
+    Raises
+    ------
+    FormatError
+        One-line message: not an episode directory, unreadable JSON, wrong format version, malformed field.
+    """
+    d = Path(directory)
+    if not d.is_dir():
+        raise FormatError(f"episode directory {d} does not exist")
+    header = _read_json(d / "episode.json", "header")
+    body = _read_json(d / "steps.json", "steps")
+    try:
+        household = parse_household(header["household"], source=f"{d}/episode.json")
+        ids = header["objects"]["ids"]
+        classes = header["objects"]["classes"]
+        labels = {int(k): (v[0], v[1]) for k, v in header["instance_labels"].items()}
+        cam = CameraIntrinsics.from_dict(header["config"]["camera"])
+        grid = load_map(d / "map.yaml")
+        episode = Episode(
+            config=header["config"],
+            household=household,
+            grid=grid,
+            initial_robot_belief=BeliefState.from_dict(header["initial_robot_belief"]),
+            initial_person_belief=BeliefState.from_dict(header["initial_person_belief"]),
+            tidy_state=BeliefState.from_dict(header["tidy_state"]),
+            steps=[],
+            events=[RelocationEvent.from_dict(e) for e in header["events"]],
+            instance_labels=labels,
+            stats=Counter(header.get("stats", {})),
+        )
+        frames_saved = bool(header.get("frames_saved")) and load_frames
+        prev_true = None
+        for k, s in enumerate(body["steps"]):
+            t = float(s["t"])
+            true_pos = np.asarray(s["true_state"]["mean"], dtype=float)
+            if prev_true is not None and np.array_equal(prev_true[0], true_pos):
+                true_state = prev_true[1]
+            else:
+                true_state = BeliefState.from_arrays(ids, classes, true_pos, t=None)
+                prev_true = (true_pos, true_state)
+            pb = s["person_belief"]
+            person_belief = BeliefState(
+                (ObjectBelief(i, c, m, None, "tracked", ls, n) for i, c, m, ls, n in
+                 zip(ids, classes, pb["mean"], pb["last_seen"], pb["n_obs"])), t=t)
+            rp = RobotPose(*[float(v) for v in s["robot_pose"]])
+            pp = PersonPose(*[float(v) for v in s["person_pose"]])
+            kp = np.asarray(s["person_keypoints"], dtype=float).reshape(17, 3)
+            T_r = np.asarray(s["robot_T_world_cam"], dtype=float).reshape(4, 4)
+            T_rl = None if s["robot_T_world_cam_localised"] is None else np.asarray(
+                s["robot_T_world_cam_localised"], dtype=float).reshape(4, 4)
+            T_p = np.asarray(s["person_T_world_cam"], dtype=float).reshape(4, 4)
+            pose_cov = None if s["robot_pose_cov"] is None else np.asarray(s["robot_pose_cov"], dtype=float).reshape(6, 6)
+            robot_frame = person_frame = None
+            if frames_saved:
+                robot_frame = _load_frame(d / "frames" / f"robot_{k:06d}.npz", t, cam, T_r if T_rl is None else T_rl,
+                                          pose_cov, labels, kp, "robot")
+                person_frame = _load_frame(d / "frames" / f"person_{k:06d}.npz", t, cam, T_p, None, labels, kp,
+                                           "person")
+            episode.steps.append(EpisodeStep(
+                t=t, robot_frame=robot_frame, person_frame=person_frame, true_state=true_state,
+                person_belief=person_belief, person_pose=pp, robot_pose=rp, person_keypoints=kp,
+                robot_T_world_cam=T_r, person_T_world_cam=T_p, visible_to_person=set(s["visible_to_person"]),
+                person_visible_to_robot=bool(s["person_visible_to_robot"]),
+                n_keypoints_visible=int(s.get("n_keypoints_visible", 0)), carried=dict(s.get("carried", {})),
+                robot_T_world_cam_localised=T_rl,
+            ))
+    except FormatError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise FormatError(f"episode {d} is malformed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
+    if len(episode.steps) != header.get("n_steps"):
+        raise FormatError(f"episode {d}: steps.json holds {len(episode.steps)} steps, header says {header.get('n_steps')}")
+    return episode
+
+
+def _load_frame(path: Path, t: float, cam: CameraIntrinsics, T: np.ndarray, pose_cov: np.ndarray | None,
+                labels: dict, kp: np.ndarray, agent: str) -> Frame | None:
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            depth = z["depth"]
+            instance = z["instance"]
+            rgb = z["rgb"] if "rgb" in z.files else None
+    except (OSError, ValueError, KeyError) as exc:
+        raise FormatError(f"cannot read frame {path}: {str(exc).splitlines()[0]}") from None
+    return Frame(t=t, camera=cam, T_world_cam=T, depth=depth, rgb=rgb, pose_cov=pose_cov, instance=instance,
+                 instance_labels=labels, person_keypoints=kp if agent == "robot" else None, agent=agent)
+
