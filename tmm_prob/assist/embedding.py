@@ -37,6 +37,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+#: Loaded models, shared by every reasoner in the process (keyed by directory and device).
+_MODELS: dict[tuple[str, str], object] = {}
+
 #: Activity sentences; ``{activity}`` is replaced by the activity.
 ACTIVITY_TEMPLATES: tuple[str, ...] = (
     "{activity}",
@@ -129,14 +132,17 @@ class EmbeddingReasoner(BaseReasoner):
 
     def _load(self):
         if self._model is None:
-            from sentence_transformers import SentenceTransformer
-
             path = Path(self.params.model_path) if self.params.model_path else bundled_model_path()
-            log.info("loading sentence-transformers model from %s", path)
-            try:
-                self._model = SentenceTransformer(str(path), device=self.params.device, local_files_only=True)
-            except (OSError, ValueError) as exc:
-                raise ReasonerError(f"cannot load the sentence-transformers model from {path}: {exc}") from exc
+            key = (str(path.resolve()), self.params.device)
+            if key not in _MODELS:
+                from sentence_transformers import SentenceTransformer
+
+                log.info("loading sentence-transformers model from %s", path)
+                try:
+                    _MODELS[key] = SentenceTransformer(str(path), device=self.params.device, local_files_only=True)
+                except (OSError, ValueError) as exc:
+                    raise ReasonerError(f"cannot load the sentence-transformers model from {path}: {exc}") from exc
+            self._model = _MODELS[key]
         return self._model
 
     def embed(self, texts: Sequence[str]) -> np.ndarray:
