@@ -161,7 +161,8 @@ class PersonSighting:
         World frame, metres (the body centre, e.g. the mid-hip point, or the floor point below it).
     position_cov : ndarray, shape (3, 3)
     gaze : ndarray, shape (3,)
-        Unit vector of the facing direction, world frame (normal of the hip–shoulder plane).
+        Unit vector of the facing direction, world frame (normal of the hip–shoulder plane);
+        all NaN when only the position was measured (then ``gaze_sigma_rad`` is infinite).
     gaze_sigma_rad : float
         1-sigma uncertainty of the gaze heading, radians.
     keypoints : ndarray, shape (17, 3), or None

@@ -129,7 +129,7 @@ def test_range_grows_the_depth_noise_term():
     np.testing.assert_allclose([s1, s2], expected, rtol=0.05)
 
 
-@pytest.mark.parametrize("field, value", [("erode_px", -1), ("min_points", 0), ("outlier_mad_k", 0.0),
+@pytest.mark.parametrize("field, value", [("erode_px", -1), ("min_points", 0), ("outlier_gap_rel", -1.0),
                                           ("depth_sigma_base_m", -0.1), ("min_depth_m", 9.0)])
 def test_projection_params_validate(field, value):
     with pytest.raises(ValidationError, match=field):

@@ -44,7 +44,11 @@ class GroundTruthParams:
     score : float
         Confidence attached to every detection (default 1.0).
     projection : ProjectionParams
-        Mask + depth -> 3-D settings.
+        Mask + depth -> 3-D settings.  The default does not erode the masks
+        (``erode_px=0``): a renderer's masks and depth come from the same rays, so
+        there is no segmenter bleed and no mixed pixel to remove, and eroding small
+        or thin objects would only bias their centroid; the depth-discontinuity
+        rejection still runs.
     person : PersonParams
         Keypoints -> sighting settings.
     """
@@ -52,7 +56,7 @@ class GroundTruthParams:
     min_pixels: int = 30
     ignore_classes: frozenset = field(default_factory=frozenset)
     score: float = 1.0
-    projection: ProjectionParams = field(default_factory=ProjectionParams)
+    projection: ProjectionParams = field(default_factory=lambda: ProjectionParams(erode_px=0))
     person: PersonParams = field(default_factory=PersonParams)
 
     def __post_init__(self) -> None:

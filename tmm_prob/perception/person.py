@@ -18,7 +18,8 @@ simulator's true keypoints projected into the image):
    three of the four), its sign fixed by handedness (the person's left is
    ``up x forward``) or, when that is degenerate, by the face (the nose is in
    front of the torso).  With no torso plane the head direction (nose minus
-   the ears, in the floor plane) is a fallback with a larger sigma.
+   the ears, in the floor plane) is a fallback with a larger sigma; with
+   neither, the sighting carries the position only (gaze NaN, sigma inf).
 4. **Position** = centroid of the visible torso joints (shoulders, hips).
    Covariances: per keypoint, lateral ``z * keypoint_sigma_px / f`` and
    along the ray the sensor depth noise plus the body-depth uncertainty;
@@ -114,8 +115,15 @@ class PersonParams:
     torso_refine_iterations : int
         Iterations of that model-based refinement (0 = constant ``joint_depth_offset_m``; default 3).
     ear_nose_angle_deg : float
-        Angle between the ear-to-nose vector and the facing direction, for the head
-        fallback with one ear visible, degrees (default 45).
+        Angle the ear-to-nose vector is turned towards the ear's side to give the facing
+        direction, for the head fallback with one ear visible, degrees.  Anatomically about
+        40, but in the side views where this fallback is used the nose lies on the silhouette
+        and its depth is the cheek's, so the measured vector already points nearly forward
+        (default 0).
+    position_only : bool
+        With enough keypoints but no gaze (no torso plane, no head), still report the
+        position, with ``gaze`` all NaN and ``gaze_sigma_rad`` infinite (default True;
+        counted as ``person_no_gaze``).
     """
 
     min_keypoints: int = 5
@@ -136,7 +144,8 @@ class PersonParams:
     torso_half_width_m: float = 0.2
     torso_half_depth_m: float = 0.11
     torso_refine_iterations: int = 3
-    ear_nose_angle_deg: float = 45.0
+    ear_nose_angle_deg: float = 0.0
+    position_only: bool = True
 
     def occlusion_tolerances(self) -> np.ndarray:
         """Per-keypoint occlusion tolerance (17,), metres: face keypoints on the surface, joints inside."""
@@ -455,8 +464,10 @@ def sighting_from_keypoints(
     person_mask : ndarray of bool, shape (H, W), optional
     score : float
     stats : Counter, optional
-        Counts ``person_too_few_keypoints`` / ``person_no_gaze`` when no sighting results,
-        ``person_head_gaze`` when the fallback gaze was used.
+        Counts ``person_too_few_keypoints`` when no sighting results, ``person_head_gaze``
+        when the head-direction fallback gave the gaze, ``person_no_gaze`` when neither did
+        (then the sighting has a NaN gaze and infinite ``gaze_sigma_rad``, or is dropped
+        without ``params.position_only``).
 
     Returns
     -------
@@ -492,8 +503,10 @@ def sighting_from_keypoints(
         sigma = params.head_gaze_sigma_rad
     else:
         stats["person_no_gaze"] += 1
-        return None
-    if pose_cov is not None:
+        if not params.position_only:
+            return None
+        gaze, sigma = np.full(3, np.nan), float("inf")
+    if pose_cov is not None and np.isfinite(sigma):
         # the camera's rotation uncertainty (body frame) seen as a world yaw error
         C_rot_w = R @ np.asarray(pose_cov, dtype=float)[:3, :3] @ R.T
         sigma = float(np.hypot(sigma, np.sqrt(max(C_rot_w[2, 2], 0.0))))

@@ -11,9 +11,8 @@ The pipeline of :func:`project_mask` for one instance mask:
 3. **Depth outliers** are dropped (:func:`depth_inliers`): the mask's depths
    are split at discontinuities (a jump of more than ``outlier_gap_m`` between
    consecutive sorted depths) and only the largest surface is kept —
-   background or an occluder seen through a sloppy mask edge; then a loose
-   robust bound around the median (``outlier_mad_k`` MADs) removes flying
-   pixels that bridge the gap.
+   background or an occluder seen through a sloppy mask edge, and flying
+   pixels.
 4. The **centroid** is the mean of the inlier points: after the robust
    rejection the mean is an unbiased estimate of the visible surface's mean.
 5. The **covariance** (camera frame) has four parts:
@@ -73,13 +72,14 @@ class ProjectionParams:
     min_points : int
         Fewest inlier depth pixels for an observation (default 10).
     outlier_gap_m : float
-        A jump of more than this (plus 3 sigma_z) between consecutive sorted depths splits
-        the mask into surfaces; the largest is kept, metres (default 0.08).
-    outlier_mad_k : float
-        Loose depth bound around the median in robust standard deviations (1.4826 MAD),
-        default 8 (an oblique surface has a wide, legitimate depth spread).
-    outlier_min_tol_m : float
-        Smallest depth tolerance around the median, metres (default 0.03), plus 3 sigma_z.
+        A jump of more than ``outlier_gap_m + outlier_gap_rel * z + 3 sigma_z`` between
+        consecutive sorted depths splits the mask into surfaces; the largest is kept,
+        metres (default 0.08).
+    outlier_gap_rel : float
+        The range-proportional part of that jump (default 0.05): neighbouring pixel rows of
+        a surface seen at a grazing angle ``a`` differ by ``z * pixel_angle / tan(a)``, so
+        surfaces seen more obliquely than ``atan(pixel_angle / outlier_gap_rel)`` (about 4
+        degrees at 320 pixels over 60 degrees) may be split.
     min_depth_m, max_depth_m : float
         Usable depth range of the sensor, metres (defaults 0.1 and 8.0).
     depth_sigma_base_m : float
@@ -99,8 +99,7 @@ class ProjectionParams:
     erode_px: int = 1
     min_points: int = 10
     outlier_gap_m: float = 0.08
-    outlier_mad_k: float = 8.0
-    outlier_min_tol_m: float = 0.03
+    outlier_gap_rel: float = 0.05
     min_depth_m: float = 0.1
     max_depth_m: float = 8.0
     depth_sigma_base_m: float = 0.0015
@@ -117,10 +116,10 @@ class ProjectionParams:
         for name in ("min_points", "independent_depth_samples"):
             if getattr(self, name) < 1:
                 raise ValidationError(f"{name} must be >= 1, got {getattr(self, name)!r}")
-        for name in ("outlier_mad_k", "max_depth_m", "min_sigma_m"):
+        for name in ("max_depth_m", "min_sigma_m"):
             if not getattr(self, name) > 0:
                 raise ValidationError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("outlier_gap_m", "outlier_min_tol_m", "min_depth_m", "depth_sigma_base_m", "depth_sigma_quad_per_m",
+        for name in ("outlier_gap_m", "outlier_gap_rel", "min_depth_m", "depth_sigma_base_m", "depth_sigma_quad_per_m",
                      "extent_scale", "ray_extent_scale"):
             if not getattr(self, name) >= 0:
                 raise ValidationError(f"{name} must be >= 0, got {getattr(self, name)!r}")
@@ -266,13 +265,14 @@ def project_mask(
 def depth_inliers(z: np.ndarray, params: ProjectionParams = ProjectionParams()) -> np.ndarray:
     """Boolean mask of the depths (N,) that belong to the object's surface.
 
-    Two rules.  (1) Depth discontinuities: the sorted depths are split
-    wherever two consecutive values differ by more than
-    ``outlier_gap_m + 3 sigma_z``; the largest cluster (the nearer one on a
+    Depth discontinuities: the sorted depths are split wherever two consecutive values differ by more than
+    ``outlier_gap_m + outlier_gap_rel z + 3 sigma_z``; the largest cluster (the nearer one on a
     tie) is the object — a continuous surface, however oblique, has no such
     gap, while background or an occluder seen through the mask edge does.
-    (2) A loose robust bound: ``|z - median| <= max(outlier_mad_k * 1.4826 MAD,
-    outlier_min_tol_m + 3 sigma_z)`` removes flying pixels that bridge a gap.
+    Flying pixels (mixed depths between an object and its background) are
+    sparse in depth, so they fall into small clusters of their own and are
+    dropped too.  No bound around the median is applied: an oblique surface
+    has a wide, legitimate depth spread.
     """
     z = np.asarray(z, dtype=float)
     order = np.argsort(z, kind="stable")
@@ -280,18 +280,13 @@ def depth_inliers(z: np.ndarray, params: ProjectionParams = ProjectionParams()) 
     keep = np.zeros(z.shape, dtype=bool)
     if zs.size == 0:
         return keep
-    gap = params.outlier_gap_m + 3.0 * params.depth_sigma(zs[:-1])
+    gap = params.outlier_gap_m + params.outlier_gap_rel * zs[:-1] + 3.0 * params.depth_sigma(zs[:-1])
     cuts = np.flatnonzero(np.diff(zs) > gap) + 1
     bounds = np.concatenate([[0], cuts, [zs.size]])
     sizes = np.diff(bounds)
     best = int(np.argmax(sizes))  # argmax takes the first (nearest) on ties
     cluster = order[bounds[best]:bounds[best + 1]]
     keep[cluster] = True
-    zc = z[cluster]
-    med = float(np.median(zc))
-    mad = 1.4826 * float(np.median(np.abs(zc - med)))
-    tol = max(params.outlier_mad_k * mad, params.outlier_min_tol_m + 3.0 * float(params.depth_sigma(med)))
-    keep &= np.abs(z - med) <= tol
     return keep
 
 
