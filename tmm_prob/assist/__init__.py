@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from .activities import ActivityMap, load_activity_map
 from .assistance import REASONER_NAMES, Advice, advise, make_reasoner
-from .episode_io import beliefs_dir, load_checkpoint_pairs, load_final_pair
 from .embedding import EmbeddingParams, EmbeddingReasoner, bundled_model_path
+from .episode_io import beliefs_dir, load_checkpoint_pairs, load_final_pair
 from .evaluation import (
     EvaluationResult,
     Query,
@@ -26,8 +26,8 @@ from .evaluation import (
 from .nli import DEFAULT_NLI_MODEL, NLIParams, NLIReasoner
 from .ollama import OllamaClient, OllamaParams, OllamaReasoner
 from .prompts import PROMPT_STYLES, build_prompt, parse_bool_reply, parse_list_reply
-from .report import comparison_table, per_activity_table
 from .reasoners import BaseReasoner, RandomReasoner, Reasoner, ReasonerError, Selection
+from .report import comparison_table, per_activity_table
 from .unaware import UnawareObject, UnawareParams, probability_belief_wrong, unaware_objects
 
 __all__ = [
