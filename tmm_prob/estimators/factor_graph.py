@@ -124,6 +124,8 @@ _LOG_2PI = math.log(2.0 * math.pi)
 #: From this many stale landmarks on, one joint marginal query replaces the single ones.
 _JOINT_QUERY_MIN = 8
 
+_EYE3 = np.eye(3)
+
 
 @dataclass(frozen=True)
 class FactorGraphParams:
@@ -589,27 +591,34 @@ class FactorGraphEstimator:
                 return False
         return math.isfinite(float(sensor.max_range_m)) and sensor.max_range_m > 0
 
+    def _memo_key(self, tag: str, value) -> tuple | None:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            return None
+        return (tag, arr.shape, arr.tobytes())
+
     def _checked_pose(self, T_in) -> np.ndarray | None:
         """``T_world_cam`` as a float array if rigid, else None (memoised per frame: one pose, many detections)."""
-        memo = self._frame_memo.get(("T", id(T_in)))
-        if memo is not None and memo[0] is T_in:
-            return memo[1]
-        T = np.asarray(T_in, dtype=float)
-        out = T if _is_rigid(T) else None
-        self._frame_memo[("T", id(T_in))] = (T_in, out)
-        return out
+        key = self._memo_key("T", T_in)
+        if key is None:
+            return None
+        if key not in self._frame_memo:
+            T = np.asarray(T_in, dtype=float)
+            self._frame_memo[key] = T if _is_rigid(T) else None
+        return self._frame_memo[key]
 
     def _checked_pose_cov(self, C_in) -> np.ndarray | None:
         """The pose covariance (6, 6) if valid (the default one for None), else None (memoised per frame)."""
         if C_in is None:
             return self._default_pose_cov
-        memo = self._frame_memo.get(("C", id(C_in)))
-        if memo is not None and memo[0] is C_in:
-            return memo[1]
-        C = np.asarray(C_in, dtype=float)
-        out = 0.5 * (C + C.T) if C.shape == (6, 6) and is_valid_covariance(C) else None
-        self._frame_memo[("C", id(C_in))] = (C_in, out)
-        return out
+        key = self._memo_key("C", C_in)
+        if key is None:
+            return None
+        if key not in self._frame_memo:
+            C = np.asarray(C_in, dtype=float)
+            self._frame_memo[key] = 0.5 * (C + C.T) if C.shape == (6, 6) and is_valid_covariance(C) else None
+        return self._frame_memo[key]
 
     def _prepare(self, i: int, obs: Observation) -> _Detection | None:
         """World-frame Gaussian of one screened detection, and its factor data; None (counted) if unusable."""
@@ -641,7 +650,7 @@ class FactorGraphEstimator:
             if C.shape != (3, 3) or not is_valid_covariance(C):
                 self.stats["skipped_bad_cov"] += 1
                 return None
-            P_perp = np.eye(3) - np.outer(u, u)
+            P_perp = _EYE3 - np.outer(u, u)
             M = P_perp @ C @ P_perp  # lateral part: eigenvalues (l1, l2, 0)
             tr = M[0, 0] + M[1, 1] + M[2, 2]
             prod = 0.5 * (tr * tr - float(np.sum(M * M)))
@@ -649,8 +658,11 @@ class FactorGraphEstimator:
             var_r = max(var_r, float(u @ C @ u))
             var_b = max(var_b, lat_max / (r * r))
         Rot = T[:3, :3]
-        C_cam = var_r * np.outer(u, u) + var_b * r * r * (np.eye(3) - np.outer(u, u))
-        J = np.hstack([-Rot @ _skew(pc), Rot])
+        uu = np.outer(u, u)
+        C_cam = (var_r - var_b * r * r) * uu + (var_b * r * r) * _EYE3
+        J = np.empty((3, 6))
+        J[:, :3] = -Rot @ _skew(pc)
+        J[:, 3:] = Rot
         R = Rot @ C_cam @ Rot.T + J @ pose_cov @ J.T
         z = Rot @ pc + T[:3, 3]
         sig = np.sqrt(np.array([var_b, var_b, var_r]))
