@@ -15,6 +15,7 @@ Writes ``results.json`` (config, per-seed and pooled results) and
 
     python experiments/assist_table.py            # 5 seeds x 4 episodes x 6 checkpoints
     python experiments/assist_table.py --quick    # 1 seed, 1 episode, 2 checkpoints
+    python experiments/assist_table.py --sim-episodes 4 --out results/assist_table_sim   # simulated ParentsAreOut
     python experiments/assist_table.py --nli-model PATH --ollama-url http://127.0.0.1:11434
 """
 
@@ -82,6 +83,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n-episodes", type=int, default=4)
     p.add_argument("--n-checkpoints", type=int, default=6)
     p.add_argument("--episodes", nargs="*", default=[], metavar="RUN", help="episode run directories")
+    p.add_argument("--sim-episodes", type=int, default=0, metavar="N",
+                   help="simulate N episodes (seeds 0..N-1) and use oracle beliefs: β_true as β_robot and the "
+                        "person's ground-truth belief as β̂_human")
+    p.add_argument("--scenario", default="ParentsAreOut", help="simulated scenario (default ParentsAreOut)")
+    p.add_argument("--sim-rate-hz", type=float, default=2.0, help="simulation rate (default 2 Hz)")
     p.add_argument("--rule", default="deterministic", choices=("deterministic", "probabilistic"))
     p.add_argument("--distance-m", type=float, default=1.0)
     p.add_argument("--nli-model", help="NLI model id or directory")
@@ -98,7 +104,18 @@ def main(argv: list[str] | None = None) -> int:
     amap = load_activity_map()
     unaware = UnawareParams(rule=args.rule, distance_threshold_m=args.distance_m)
     stats: Counter = Counter()
-    if args.episodes:
+    if args.sim_episodes:
+        from tmm_prob.assist import checkpoint_indices
+        from tmm_prob.sim import simulate
+
+        runs = {"simulated": []}
+        for seed in range(args.sim_episodes):
+            ep = simulate(args.scenario, seed=seed, rate_hz=args.sim_rate_hz, render=False)
+            ks = checkpoint_indices(len(ep.steps), args.n_checkpoints)
+            pairs = [(ep.steps[k].true_state, ep.steps[k].person_belief) for k in ks]
+            runs["simulated"] += queries_from_checkpoints(pairs, list(amap.activities), unaware,
+                                                          f"{args.scenario}_seed{seed}/", stats)
+    elif args.episodes:
         runs = {"episodes": []}
         for run in args.episodes:
             pairs = [(r, h) for _, r, h in load_checkpoint_pairs(run)]
@@ -138,8 +155,8 @@ def main(argv: list[str] | None = None) -> int:
           f"Queries: {', '.join(f'{k}: {len(v)}' for k, v in runs.items())}; unaware rule {args.rule}, "
           f"{args.distance_m} m. Thresholds: leave-one-activity-out CV.", "",
           comparison_table(rows, amap.paper_reference), "",
-          "F1 over seeds (mean ± sd): " + ", ".join(f"{k} {v['mean']:.3f} ± {v['sd']:.3f}"
-                                                     for k, v in f1_spread.items()), "",
+          (f"F1 over the {len(runs)} query sets (mean ± sd): " + ", ".join(
+              f"{k} {v['mean']:.3f} ± {v['sd']:.3f}" for k, v in f1_spread.items())) if len(runs) > 1 else "", "",
           f"Vocabulary view (each activity vs all {len(amap.object_classes)} classes): embedding "
           f"P={vocab_res.overall.precision:.2f} R={vocab_res.overall.recall:.2f} F1={vocab_res.overall.f1:.2f}", "",
           f"Embedding threshold fitted on all activities (shipped default, not used for scoring): {all_fit:.4f}", ""]
