@@ -58,9 +58,12 @@ OBJECT_TEMPLATES: tuple[str, ...] = (
     "something you use: a {object}",
 )
 
-#: Threshold on the averaged cosine fitted on all nine activities of the shipped
-#: map with the default templates (``experiments/assist_table.py`` prints it).
-#: The evaluation never uses it: it re-fits the threshold leave-one-activity-out.
+#: Threshold on the averaged cosine for deployment (``tmm-prob assist``): the
+#: F1-maximising threshold over all nine activities of the shipped map with the
+#: default templates, each activity queried with every class (0.3369; the same
+#: value comes out of the seed-0 synthetic queries; ``experiments/assist_table.py``
+#: prints it).  The evaluation never uses it: it re-fits the threshold
+#: leave-one-activity-out, so no activity is scored with a threshold fitted on it.
 DEFAULT_EMBEDDING_THRESHOLD = 0.337
 
 
