@@ -110,6 +110,9 @@ class NoiseModelParams:
         Range of the radius (pixels) of a false positive's disc mask.
     fp_surface_tol_m : float
         A false positive's mask keeps the pixels within this depth of its centre pixel, metres.
+    fp_max_tries : int
+        Centre pixels tried per false positive before it is given up (counted as
+        ``false_positive_unplaced``).
     fp_classes : tuple of str
         Classes of false positives; empty = the object classes seen in the instance labels so far.
     confusion_groups : tuple of tuple of str
@@ -136,8 +139,10 @@ class NoiseModelParams:
     min_pixels : int
         Instances with fewer true mask pixels are never detected.
     projection : ProjectionParams
-        What perception *assumes* when it builds covariances; kept apart from the applied
-        noise above so that a mis-specified noise model can be studied.
+        What perception *assumes* when it builds covariances, and how it cleans masks
+        (the presets erode by as many pixels as the masks bleed, so that dilation followed
+        by erosion — a morphological closing — keeps thin parts such as a pan's handle);
+        kept apart from the applied noise above so that a mis-specified model can be studied.
     person : PersonParams
         Keypoint lifting settings (assumed keypoint noise included).
     """
@@ -148,6 +153,7 @@ class NoiseModelParams:
     false_positives_per_frame: float = 0.3
     fp_radius_px: tuple[float, float] = (4.0, 12.0)
     fp_surface_tol_m: float = 0.05
+    fp_max_tries: int = 5
     fp_classes: tuple[str, ...] = ()
     confusion_groups: tuple[tuple[str, ...], ...] = DEFAULT_CONFUSION_GROUPS
     confusion_prob: float = 0.1
@@ -162,7 +168,7 @@ class NoiseModelParams:
     fp_score_mean: float = 0.55
     score_concentration: float = 20.0
     min_pixels: int = 30
-    projection: ProjectionParams = field(default_factory=lambda: ProjectionParams(erode_px=2))
+    projection: ProjectionParams = field(default_factory=lambda: ProjectionParams(erode_px=1))
     person: PersonParams = field(default_factory=lambda: PersonParams(keypoint_sigma_px=3.0))
 
     def __post_init__(self) -> None:
@@ -183,6 +189,8 @@ class NoiseModelParams:
         lo, hi = self.fp_radius_px
         if not 0.0 < lo <= hi:
             raise ValidationError(f"fp_radius_px must be (min, max) with 0 < min <= max, got {self.fp_radius_px!r}")
+        if self.fp_max_tries < 1:
+            raise ValidationError(f"fp_max_tries must be >= 1, got {self.fp_max_tries!r}")
         if self.mask_dilate_px < 0 or self.min_pixels < 1:
             raise ValidationError(
                 f"mask_dilate_px must be >= 0 and min_pixels >= 1, got {self.mask_dilate_px!r}, {self.min_pixels!r}"
@@ -207,7 +215,7 @@ class NoiseModelParams:
                 depth_sigma_base_m=0.0, depth_sigma_quad_per_m=0.0, depth_dropout_prob=0.0, mask_dilate_px=0,
                 keypoint_sigma_px=0.0, keypoint_drop_prob=0.0, person_detect_prob=1.0,
                 tp_score_mean=1.0, fp_score_mean=0.5,
-                projection=ProjectionParams(), person=PersonParams(),
+                projection=ProjectionParams(erode_px=0), person=PersonParams(),
             )
         elif name == "paper_like":
             base = cls()
@@ -218,7 +226,7 @@ class NoiseModelParams:
                 depth_sigma_base_m=0.003, depth_sigma_quad_per_m=0.0038, depth_dropout_prob=0.05,
                 mask_dilate_px=2, keypoint_sigma_px=6.0, keypoint_drop_prob=0.2, person_detect_prob=0.85,
                 tp_score_mean=0.75, fp_score_mean=0.55,
-                projection=ProjectionParams(erode_px=3, depth_sigma_base_m=0.003, depth_sigma_quad_per_m=0.0038),
+                projection=ProjectionParams(erode_px=2, depth_sigma_base_m=0.003, depth_sigma_quad_per_m=0.0038),
                 person=PersonParams(keypoint_sigma_px=6.0, depth_sigma_base_m=0.003, depth_sigma_quad_per_m=0.0038),
             )
         else:
@@ -435,19 +443,21 @@ class NoiseModelPerception(PerceptionBase):
         flat = np.flatnonzero(usable)
         out = []
         for _ in range(n):
-            if flat.size == 0:
-                self.stats["false_positive_unplaced"] += 1
-                continue
-            k = int(flat[self.rng.integers(flat.size)])
-            row, col = divmod(k, W)
-            radius = float(self.rng.uniform(*p.fp_radius_px))
-            ri = int(np.ceil(radius))
-            rs, cs = slice(max(row - ri, 0), min(row + ri + 1, H)), slice(max(col - ri, 0), min(col + ri + 1, W))
-            vv, uu = np.mgrid[rs, cs]
-            disc = (vv - row) ** 2 + (uu - col) ** 2 <= radius**2
-            mask = disc & usable[rs, cs] & (np.abs(depth[rs, cs] - depth[row, col]) <= p.fp_surface_tol_m)
-            proj = project_mask(depth, mask, cam, p.projection, (rs, cs), self.stats)
             cls = classes[int(self.rng.integers(len(classes)))]
+            proj = None
+            for _ in range(p.fp_max_tries if flat.size else 0):
+                k = int(flat[self.rng.integers(flat.size)])
+                row, col = divmod(k, W)
+                radius = float(self.rng.uniform(*p.fp_radius_px))
+                ri = int(np.ceil(radius))
+                rs = slice(max(row - ri, 0), min(row + ri + 1, H))
+                cs = slice(max(col - ri, 0), min(col + ri + 1, W))
+                vv, uu = np.mgrid[rs, cs]
+                disc = (vv - row) ** 2 + (uu - col) ** 2 <= radius**2
+                mask = disc & usable[rs, cs] & (np.abs(depth[rs, cs] - depth[row, col]) <= p.fp_surface_tol_m)
+                proj = project_mask(depth, mask, cam, p.projection, (rs, cs))
+                if proj is not None:
+                    break
             if proj is None:
                 self.stats["false_positive_unplaced"] += 1
                 continue

@@ -319,7 +319,7 @@ def torso_gaze(points_world: np.ndarray) -> np.ndarray | None:
     forward_hint = np.zeros(3)
     if lr:
         L = np.mean(lr, axis=0)
-        forward_hint = np.cross(L, _UP)
+        forward_hint = np.array([L[1], -L[0], 0.0])  # L x up
     if abs(float(forward_hint @ n)) < 0.3 * float(np.linalg.norm(forward_hint)) or not lr:
         face = [k for k in FACE if np.all(np.isfinite(P[k]))]
         if face:
@@ -387,7 +387,7 @@ def refine_torso_joints(
         if np.linalg.norm(fh) < 1e-6:
             break
         fh /= np.linalg.norm(fh)
-        left = np.cross(_UP, fh)
+        left = np.array([-fh[1], fh[0], 0.0])  # up x forward
         mids = [0.5 * (P[a] + P[b]) @ left for a, b in ((LEFT_SHOULDER, RIGHT_SHOULDER), (LEFT_HIP, RIGHT_HIP))
                 if a in torso and b in torso]
         if not mids:
@@ -517,9 +517,11 @@ def sighting_from_keypoints(
     ray = centre_c / np.linalg.norm(centre_c)
     cov_c = cov_c + params.body_depth_sigma_m**2 * np.outer(ray, ray) * (1.0 - 1.0 / n)  # shared, not averaged
     if n < 4:
-        # an incomplete torso shifts the centroid vertically by up to half the torso height
+        # an incomplete torso shifts the centroid vertically by up to half the torso height and,
+        # with one side hidden, sideways by up to the torso's half width
         up_c = R.T @ _UP
         cov_c = cov_c + (params.torso_height_m / 4.0) ** 2 * np.outer(up_c, up_c)
+        cov_c = cov_c + (params.torso_half_width_m / 2.0) ** 2 * (np.eye(3) - np.outer(up_c, up_c))
     position, position_cov = propagate_to_world(centre_c, cov_c, T, pose_cov)
     eyes = [k for k in (LEFT_EYE, RIGHT_EYE) if lifted[k]]
     head_idx = eyes or ([NOSE] if lifted[NOSE] else [k for k in (LEFT_EAR, RIGHT_EAR) if lifted[k]])

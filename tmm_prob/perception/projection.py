@@ -4,7 +4,8 @@ The pipeline of :func:`project_mask` for one instance mask:
 
 1. **Erode** the mask by ``erode_px`` pixels (mask edges are where a real
    segmenter bleeds onto the background and where mixed depth pixels live);
-   a mask too small to survive erosion is used as it is.  Image borders do
+   a mask too small or thin to survive it (fewer than ``min_points`` or
+   ``erode_min_keep`` of its pixels left) is eroded less, down to not at all.  Image borders do
    not erode (the object continues outside the image).
 2. **Invalid depth** is dropped: 0 (no return), non-finite, or outside
    ``[min_depth_m, max_depth_m]``.
@@ -69,6 +70,10 @@ class ProjectionParams:
     ----------
     erode_px : int
         Mask erosion before back-projection, pixels (default 1).
+    erode_min_keep : float
+        Erosion is reduced (down to none) until it keeps at least this fraction of the
+        mask's valid pixels (default 0.4): eroding a thin band — a plate seen at a grazing
+        angle — would leave an unrepresentative sliver.
     min_points : int
         Fewest inlier depth pixels for an observation (default 10).
     outlier_gap_m : float
@@ -97,6 +102,7 @@ class ProjectionParams:
     """
 
     erode_px: int = 1
+    erode_min_keep: float = 0.4
     min_points: int = 10
     outlier_gap_m: float = 0.08
     outlier_gap_rel: float = 0.05
@@ -123,6 +129,8 @@ class ProjectionParams:
                      "extent_scale", "ray_extent_scale"):
             if not getattr(self, name) >= 0:
                 raise ValidationError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not 0.0 <= self.erode_min_keep <= 1.0:
+            raise ValidationError(f"erode_min_keep must be in [0, 1], got {self.erode_min_keep!r}")
         if self.min_depth_m >= self.max_depth_m:
             raise ValidationError(
                 f"min_depth_m must be < max_depth_m, got {self.min_depth_m!r} and {self.max_depth_m!r}"
@@ -239,12 +247,15 @@ def project_mask(
     d = np.asarray(depth)[r0:r1, c0:c1]
     valid = valid_depth_mask(d, params.min_depth_m, params.max_depth_m)
     use = mask
-    if params.erode_px > 0:
-        eroded = erode_mask(mask, params.erode_px, (r0 == 0, r1 == H, c0 == 0, c1 == W))
-        if np.count_nonzero(eroded & valid) >= params.min_points:
+    border = (r0 == 0, r1 == H, c0 == 0, c1 == W)
+    need = max(params.min_points, params.erode_min_keep * np.count_nonzero(mask & valid))
+    for n_erode in range(params.erode_px, 0, -1):  # erode as much as the mask allows
+        eroded = erode_mask(mask, n_erode, border)
+        if np.count_nonzero(eroded & valid) >= need:
             use = eroded
-        else:
-            stats["projection_erosion_fallback"] += 1
+            break
+    if params.erode_px > 0 and use is mask:
+        stats["projection_erosion_fallback"] += 1
     sel = use & valid
     if np.count_nonzero(sel) < params.min_points:
         stats["object_too_few_depth_points"] += 1

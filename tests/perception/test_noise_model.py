@@ -1,0 +1,196 @@
+"""The noise model's empirical miss, false-positive and confusion rates match its parameters."""
+
+import numpy as np
+import pytest
+
+from tmm_prob.errors import ValidationError
+from tmm_prob.perception import (
+    PRESETS,
+    CameraIntrinsics,
+    GroundTruthPerception,
+    NoiseModelParams,
+    NoiseModelPerception,
+)
+
+from .scene import box, floor_and_wall, look_at_pose, make_frame, person, sphere
+
+CAM = CameraIntrinsics.from_fov(160, 120, 60.0)
+N_FRAMES = 150
+
+
+@pytest.fixture(scope="module")
+def scene():
+    objects = [
+        box((2.4, -0.6, 0.55), (0.3, 0.2, 0.25), object_id="book_0", cls="book"),      # large
+        box((2.2, 0.1, 0.5), (0.12, 0.12, 0.1), object_id="mug_0", cls="mug"),         # medium
+        sphere((2.6, 0.5, 0.5), 0.05, object_id="apple_0", cls="apple"),               # small
+        box((3.0, -0.1, 0.45), (0.2, 0.2, 0.03), object_id="plate_0", cls="plate"),     # thin
+        box((2.8, 0.9, 0.5), (0.25, 0.15, 0.2), object_id="towel_0", cls="towel"),      # not in any group
+        sphere((3.4, -0.9, 0.5), 0.035, object_id="plum_0", cls="plum"),                # tiny
+    ]
+    pb, kp = person((3.6, 0.3), np.pi * 0.9)
+    T = look_at_pose((0.0, 0.0, 1.2), (3.0, 0.0, 0.6))
+    frame, r = make_frame(floor_and_wall() + objects + pb, CAM, T, kp, pose_cov=np.diag([1e-4] * 3 + [4e-4] * 3))
+    areas = {oid: int(np.count_nonzero(r.instance == v)) for v, (oid, c) in r.labels.items() if c != "person"}
+    return frame, r, areas
+
+
+def _run(params, frame, seed=0, n=N_FRAMES):
+    perception = NoiseModelPerception(params, rng=seed)
+    reports, outputs = [], []
+    for _ in range(n):
+        outputs.append(perception.perceive(frame))
+        reports.append(perception.last_report)
+    return perception, reports, outputs
+
+
+def test_miss_rate_follows_the_area_model(scene):
+    frame, _, areas = scene
+    params = NoiseModelParams.preset("paper_like", false_positives_per_frame=0.0, confusion_prob=0.0,
+                                     detect_area50_px=60.0, detect_prob_max=0.9, min_pixels=10)
+    perception, reports, _ = _run(params, frame)
+    records = [c for rep in reports for c in rep.candidates]
+    assert {c.object_id for c in records} <= set(areas)
+    for c in records:  # the probability used is the model's at the instance's true pixel area
+        assert c.p_detect == pytest.approx(float(params.detection_probability(areas[c.object_id])))
+    p = np.array([c.p_detect for c in records])
+    missed = np.array([not c.detected for c in records])
+    expected, sd = float(np.sum(1 - p)), float(np.sqrt(np.sum(p * (1 - p))))
+    assert abs(missed.sum() - expected) < 4 * sd
+    assert perception.stats["missed_detection"] == missed.sum()
+    # per object: the empirical rate is within sampling error of its own probability
+    for oid in {c.object_id for c in records}:
+        sel = [c for c in records if c.object_id == oid]
+        q = sel[0].p_detect
+        rate = np.mean([c.detected for c in sel])
+        assert abs(rate - q) < 4 * np.sqrt(q * (1 - q) / len(sel)) + 1e-9, oid
+    rates = {oid: np.mean([c.detected for c in records if c.object_id == oid]) for oid in areas if
+             any(c.object_id == oid for c in records)}
+    assert rates["book_0"] > rates["apple_0"]  # small objects are missed more often
+
+
+def test_false_positive_rate_and_placement(scene):
+    frame, r, _ = scene
+    lam = 0.8
+    params = NoiseModelParams.preset("paper_like", false_positives_per_frame=lam, confusion_prob=0.0,
+                                     detect_prob_max=1.0, detect_area50_px=0.0)
+    perception, reports, outputs = _run(params, frame)
+    drawn = np.array([rep.false_positives_drawn for rep in reports])
+    assert abs(drawn.mean() - lam) < 4 * np.sqrt(lam / N_FRAMES)
+    fps = [o for obs, _ in outputs for o in obs if o.source_id is None]
+    assert len(fps) == perception.stats["false_positive"] >= 0.95 * drawn.sum()
+    assert abs(len(fps) / N_FRAMES - lam) < 4 * np.sqrt(lam / N_FRAMES) + 0.05 * lam
+    classes = {c for _, c in r.labels.values() if c != "person"}
+    assert {o.cls for o in fps} == classes  # real classes only, all of them drawn over 300 frames
+    # on visible surfaces: each lies at the rendered depth of its own pixel, never on the person
+    pc = np.array([o.point_cam for o in fps])
+    uv, z = CAM.project(pc)
+    col, row = np.floor(uv).astype(int).T
+    dz = np.abs(r.depth[row, col] - z)
+    assert np.median(dz) < 0.02 and np.all(dz < 0.05 + 0.03 * z)
+    person_value = next(v for v, (_, c) in r.labels.items() if c == "person")
+    assert not np.any(r.instance[row, col] == person_value)
+    assert all(np.all(np.linalg.eigvalsh(o.cov) > 0) and 0 < o.score < 1 for o in fps)
+
+
+def test_class_confusion_matches_its_matrix(scene):
+    frame, _, _ = scene
+    q = 0.3
+    params = NoiseModelParams.preset("paper_like", false_positives_per_frame=0.0, confusion_prob=q,
+                                     detect_prob_max=1.0, detect_area50_px=0.0)
+    _, reports, _ = _run(params, frame)
+    records = [c for rep in reports for c in rep.candidates if c.reported_cls is not None]
+    grouped = [c for c in records if params.group_of(c.true_cls) is not None]
+    confused = [c for c in grouped if c.reported_cls != c.true_cls]
+    assert abs(len(confused) / len(grouped) - q) < 4 * np.sqrt(q * (1 - q) / len(grouped))
+    assert all(c.reported_cls in params.group_of(c.true_cls) for c in confused)
+    assert all(c.reported_cls == c.true_cls for c in records if c.true_cls == "towel")
+    # the three-member mug group splits its confusions evenly
+    mug = [c.reported_cls for c in confused if c.true_cls == "mug"]
+    counts = np.array([mug.count("waterglass"), mug.count("wineglass")])
+    assert abs(counts[0] - counts[1]) < 4 * np.sqrt(len(mug) / 4) + 1
+    classes = ["mug", "waterglass", "wineglass", "towel"]
+    P = params.confusion_matrix(classes)
+    np.testing.assert_allclose(P[0], [1 - q, q / 2, q / 2, 0.0])
+    np.testing.assert_allclose(P[3], [0, 0, 0, 1.0])
+
+
+def test_depth_noise_grows_with_range(scene):
+    frame, _, _ = scene
+    params = NoiseModelParams.preset("hard")
+    nm = NoiseModelPerception(params, rng=7)
+    noisy = nm.noisy_depth(frame.depth)
+    valid = frame.depth > 0
+    dropped = valid & (noisy == 0)
+    assert abs(dropped.sum() / valid.sum() - params.depth_dropout_prob) < 0.01
+    kept = valid & (noisy > 0)
+    z = frame.depth[kept].astype(float)
+    sigma = params.depth_sigma_base_m + params.depth_sigma_quad_per_m * z**2
+    ratio = (noisy[kept] - z) / sigma
+    assert abs(np.std(ratio) - 1.0) < 0.05 and abs(np.mean(ratio)) < 0.05
+    near, far = z < np.median(z), z >= np.median(z)
+    assert np.std(noisy[kept][far] - z[far]) > 1.5 * np.std(noisy[kept][near] - z[near])
+
+
+def test_same_seed_same_output_and_clean_equals_ground_truth(scene):
+    frame, _, _ = scene
+
+    def flat(outputs):
+        return [(o.cls, tuple(np.round(o.mean, 12)), o.score) for obs, _ in outputs for o in obs]
+
+    a = _run("hard", frame, seed=5, n=20)[2]
+    b = _run("hard", frame, seed=5, n=20)[2]
+    c = _run("hard", frame, seed=6, n=20)[2]
+    assert flat(a) == flat(b) and flat(a) != flat(c)
+    obs_gt, s_gt = GroundTruthPerception().perceive(frame)
+    obs_clean, s_clean = NoiseModelPerception("clean", rng=0).perceive(frame)
+    assert [(o.source_id, o.cls) for o in obs_clean] == [(o.source_id, o.cls) for o in obs_gt]
+    for x, y in zip(obs_clean, obs_gt):
+        np.testing.assert_allclose(x.mean, y.mean)
+        np.testing.assert_allclose(x.cov, y.cov)
+    np.testing.assert_allclose(s_clean[0].position, s_gt[0].position)
+    np.testing.assert_allclose(s_clean[0].gaze, s_gt[0].gaze)
+
+
+def test_keypoint_noise_and_person_misses(scene):
+    frame, _, _ = scene
+    params = NoiseModelParams.preset("paper_like", false_positives_per_frame=0.0, person_detect_prob=0.8)
+    perception, reports, outputs = _run(params, frame, n=150)
+    detected = sum(rep.person_detected for rep in reports)
+    n = sum(rep.person_candidate for rep in reports)
+    q = params.person_detect_prob
+    assert n == 150 and abs(detected / n - q) < 4 * np.sqrt(q * (1 - q) / n)
+    yaw = np.pi * 0.9
+    sightings = [s for _, ss in outputs for s in ss if np.isfinite(s.gaze_sigma_rad)]
+    assert len(sightings) > 0.6 * detected
+    err = np.array([np.angle(np.exp(1j * (s.heading - yaw))) for s in sightings])
+    sig = np.array([s.gaze_sigma_rad for s in sightings])
+    assert np.std(err) > np.radians(1.0)  # the noise is there ...
+    assert np.mean(np.abs(err) < 2 * sig) > 0.85  # ... and the reported sigma covers it
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"detect_prob_max": 1.5}, "detect_prob_max"),
+    ({"false_positives_per_frame": -1.0}, "false_positives_per_frame"),
+    ({"fp_radius_px": (5.0, 2.0)}, "fp_radius_px"),
+    ({"confusion_groups": (("mug", "plate"), ("mug", "apple"))}, "disjoint"),
+    ({"confusion_groups": (("mug",),)}, "confusion_groups"),
+    ({"score_concentration": 0.0}, "score_concentration"),
+])
+def test_params_validate(kwargs, match):
+    with pytest.raises(ValidationError, match=match):
+        NoiseModelParams(**kwargs)
+
+
+def test_presets_and_constructor():
+    for name in PRESETS:
+        assert isinstance(NoiseModelParams.preset(name), NoiseModelParams)
+    hard, paper = NoiseModelParams.preset("hard"), NoiseModelParams.preset("paper_like")
+    assert hard.detect_prob_max < paper.detect_prob_max and hard.false_positives_per_frame > paper.false_positives_per_frame
+    assert NoiseModelParams.preset("hard", confusion_prob=0.0).confusion_prob == 0.0
+    with pytest.raises(ValidationError, match="preset"):
+        NoiseModelParams.preset("easy")
+    with pytest.raises(ValidationError, match="rng"):
+        NoiseModelPerception("clean")
+    with pytest.raises(ValidationError, match="params"):
+        NoiseModelPerception(3.0, rng=0)
