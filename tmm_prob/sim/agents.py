@@ -103,7 +103,9 @@ class WalkingAgent:
     """An agent executing a queue of :class:`Walk` / :class:`Dwell` legs.
 
     ``next_legs`` is called whenever the queue runs empty and must return new legs
-    (it gets the agent, so it can plan from the current position).
+    (it gets the agent, so it can plan from the current position).  ``obstacle``,
+    when given, returns another agent's (x, y): the walker waits (up to
+    ``max_wait_s``) while it stands within ``keep_clear_m`` ahead.
     """
 
     position: np.ndarray
@@ -120,6 +122,10 @@ class WalkingAgent:
     speed_mps: float = 0.0
     scan_phase: float = 0.0
     t: float = 0.0
+    obstacle: Callable[[], np.ndarray] | None = None
+    keep_clear_m: float = 0.8
+    max_wait_s: float = 3.0
+    waited_s: float = 0.0
 
     def step(self, dt: float) -> None:
         """Advance by ``dt`` seconds (running dwell actions that fall due)."""
@@ -135,7 +141,11 @@ class WalkingAgent:
                 if not self.legs:
                     break
             leg = self.legs[0]
+            if isinstance(leg, Walk) and self._blocked(leg):
+                self.waited_s += remaining
+                break
             if isinstance(leg, Walk):
+                self.waited_s = 0.0
                 left_m = leg.length - leg.travelled_m
                 step_m = min(left_m, leg.speed_mps * remaining)
                 leg.travelled_m += step_m
@@ -180,6 +190,22 @@ class WalkingAgent:
             head_pitch = -0.3
         self.head_yaw += (head_yaw - self.head_yaw) * min(1.0, 6.0 * dt)
         self.head_pitch += (head_pitch - self.head_pitch) * min(1.0, 6.0 * dt)
+
+    def _blocked(self, leg: Walk) -> bool:
+        """Wait while another agent stands within ``keep_clear_m`` ahead (at most ``max_wait_s``)."""
+        if self.obstacle is None or self.waited_s >= self.max_wait_s:
+            return False
+        other = np.asarray(self.obstacle(), dtype=float)
+        d = other - self.position
+        dist = float(np.hypot(*d))
+        if dist > self.keep_clear_m or dist < 1e-6:
+            return False
+        ahead, heading = leg.at(leg.travelled_m + 0.3)
+        direction = ahead - self.position
+        if np.hypot(*direction) < 1e-6:
+            return False
+        cosang = float(direction @ d) / (np.hypot(*direction) * dist)
+        return cosang > 0.5
 
     def pose(self) -> PersonPose:
         """The current body pose."""
@@ -287,7 +313,7 @@ class RobotFollower:
             away = (self.position - person_xy) / d
             side = np.array([-away[1], away[0]])
             for direction in (away, 0.7 * away + 0.7 * side, 0.7 * away - 0.7 * side, side, -side):
-                cand = self.position + direction * self.max_speed_mps * 0.5 * dt
+                cand = self.position + direction * self.max_speed_mps * dt
                 if not self.grid.is_blocked(cand)[()]:
                     self.position = cand
                     break

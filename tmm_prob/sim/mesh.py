@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Mesh", "box_mesh", "segment_box_mesh", "concatenate_meshes"]
+__all__ = ["Mesh", "box_mesh", "boxes_mesh", "segment_box_mesh", "segment_boxes_mesh", "concatenate_meshes"]
 
 # The 8 corners of a unit box (x, y, z in {-1, 1}) and its 12 triangles, two per side, side by side.
 _CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
@@ -131,6 +131,56 @@ def segment_box_mesh(
     local = _CORNERS * np.array([0.5 * length, 0.5 * width, 0.5 * depth])
     R = np.stack([a, u, w], axis=1)
     return _box_from_corners(local @ R.T + mid, instance, rgb)
+
+
+def boxes_mesh(centers: np.ndarray, rotations: np.ndarray, half_sizes: np.ndarray, instance: int | np.ndarray,
+               rgb: np.ndarray) -> Mesh:
+    """Many boxes at once (vectorised).
+
+    Parameters
+    ----------
+    centers : ndarray, shape (N, 3)
+    rotations : ndarray, shape (N, 3, 3)
+        World-from-box rotations (columns: the box axes).
+    half_sizes : ndarray, shape (N, 3)
+        Half extents along the box axes, metres.
+    instance : int or ndarray, shape (N,)
+    rgb : ndarray, shape (3,) or (N, 3)
+    """
+    c = np.asarray(centers, dtype=float).reshape(-1, 3)
+    n = len(c)
+    R = np.asarray(rotations, dtype=float).reshape(n, 3, 3)
+    h = np.asarray(half_sizes, dtype=float).reshape(n, 3)
+    local = _CORNERS[None, :, :] * h[:, None, :]  # (N, 8, 3)
+    verts = np.einsum("nij,nkj->nki", R, local) + c[:, None, :]
+    tris = (_TRIANGLES[None, :, :] + 8 * np.arange(n)[:, None, None]).reshape(-1, 3)
+    normals = np.repeat(np.transpose(R, (0, 2, 1)), 2, axis=1).reshape(-1, 3)  # faces x-, x+, y-, y+, z-, z+
+    inst = np.broadcast_to(np.asarray(instance, dtype=np.int32).reshape(-1, 1), (n, 6)).reshape(-1)
+    colours = np.broadcast_to(np.asarray(rgb, dtype=float).reshape(-1, 1, 3), (n, 6, 3)).reshape(-1, 3)
+    return Mesh(verts.reshape(-1, 3), tris, np.repeat(np.arange(6 * n), 2), inst.copy(), colours.copy(), normals)
+
+
+def segment_boxes_mesh(p0: np.ndarray, p1: np.ndarray, widths: np.ndarray, depths: np.ndarray, side: np.ndarray,
+                       instance: int, rgb: np.ndarray) -> Mesh:
+    """Vectorised :func:`segment_box_mesh`: boxes from ``p0[i]`` to ``p1[i]`` (N, 3), width axis along ``side`` (3,)."""
+    p0 = np.asarray(p0, dtype=float)
+    p1 = np.asarray(p1, dtype=float)
+    axis = p1 - p0
+    length = np.linalg.norm(axis, axis=1)
+    a = axis / np.maximum(length, 1e-9)[:, None]
+    ref = np.asarray(side, dtype=float)
+    u = ref[None, :] - a * (a @ ref)[:, None]
+    un = np.linalg.norm(u, axis=1)
+    bad = un < 1e-6
+    if bad.any():
+        alt = np.cross(a[bad], [0.0, 0.0, 1.0])
+        u[bad] = alt
+        un[bad] = np.linalg.norm(alt, axis=1)
+    u = u / np.maximum(un, 1e-9)[:, None]
+    w = np.cross(a, u)
+    R = np.stack([a, u, w], axis=2)
+    half = np.stack([0.5 * length, 0.5 * np.asarray(widths, dtype=float), 0.5 * np.asarray(depths, dtype=float)], axis=1)
+    return boxes_mesh(0.5 * (p0 + p1), R, half, instance, rgb)
 
 
 def concatenate_meshes(meshes: Sequence[Mesh]) -> Mesh:

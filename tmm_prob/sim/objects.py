@@ -17,7 +17,7 @@ import numpy as np
 from ..belief import BeliefState, ObjectBelief
 from ..errors import ValidationError
 from .household import Household, Surface, object_models
-from .mesh import Mesh, box_mesh, concatenate_meshes
+from .mesh import Mesh, box_mesh, boxes_mesh
 
 __all__ = ["SimObject", "ObjectLayout", "place_tidy"]
 
@@ -95,7 +95,15 @@ class ObjectLayout:
 
     def resting_mesh(self) -> Mesh:
         """Boxes of every object resting on a surface (carried ones excluded)."""
-        return concatenate_meshes([o.mesh(self._rgb[o.cls]) for o in self.objects if o.surface is not None])
+        objs = [o for o in self.objects if o.surface is not None]
+        if not objs:
+            return Mesh.empty()
+        yaw = np.array([o.yaw for o in objs])
+        c, s = np.cos(yaw), np.sin(yaw)
+        R = np.zeros((len(objs), 3, 3))
+        R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
+        return boxes_mesh(np.array([o.position for o in objs]), R, 0.5 * np.array([o.size_m for o in objs]),
+                          np.array([o.instance for o in objs]), np.array([self._rgb[o.cls] for o in objs]))
 
     def object_mesh(self, obj: SimObject) -> Mesh:
         return obj.mesh(self._rgb[obj.cls])

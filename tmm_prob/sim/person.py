@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mesh import Mesh, box_mesh, concatenate_meshes, segment_box_mesh
+from .mesh import Mesh, box_mesh, concatenate_meshes, segment_boxes_mesh
 
 __all__ = ["COCO_KEYPOINTS", "PersonPose", "PersonBody", "person_keypoints", "person_mesh", "eye_point"]
 
@@ -146,23 +146,29 @@ def person_mesh(pose: PersonPose, instance: int, body: PersonBody = PersonBody()
     s = body.height_m / 1.72
     K = {n: kp[i] for i, n in enumerate(COCO_KEYPOINTS)}
     side = np.array([-math.sin(pose.yaw), math.cos(pose.yaw), 0.0])
-    parts = []
-    # head: a box around the head centre, turned with the head
     hc = _head_center(pose, body)
-    parts.append(box_mesh(hc, np.array([0.19, 0.16, 0.23]) * s, pose.yaw + pose.head_yaw, instance, body.skin_rgb))
     mid_sh = 0.5 * (K["left_shoulder"] + K["right_shoulder"])
     mid_hip = 0.5 * (K["left_hip"] + K["right_hip"])
-    parts.append(segment_box_mesh(mid_hip - [0, 0, 0.04 * s], mid_sh + [0, 0, 0.04 * s], 0.40 * s, 0.22 * s,
-                                  instance, body.shirt_rgb, side=side))
-    parts.append(segment_box_mesh(mid_sh, hc - [0, 0, 0.1 * s], 0.1 * s, 0.1 * s, instance, body.skin_rgb, side=side))
+    up = np.array([0.0, 0.0, 1.0])
+    shirt, skin, trousers = (np.asarray(c, dtype=float) for c in (body.shirt_rgb, body.skin_rgb, body.trousers_rgb))
+    p0, p1, wd, colours = [], [], [], []
+
+    def seg(a: np.ndarray, b: np.ndarray, width: float, depth: float, rgb: np.ndarray) -> None:
+        p0.append(a)
+        p1.append(b)
+        wd.append((width * s, depth * s))
+        colours.append(rgb)
+
+    seg(mid_hip - 0.04 * s * up, mid_sh + 0.04 * s * up, 0.40, 0.22, shirt)  # torso
+    seg(mid_sh, hc - 0.1 * s * up, 0.10, 0.10, skin)  # neck
     for lr in ("left", "right"):
-        parts.append(segment_box_mesh(K[f"{lr}_shoulder"], K[f"{lr}_elbow"], 0.09 * s, 0.09 * s, instance,
-                                      body.shirt_rgb, side=side))
-        parts.append(segment_box_mesh(K[f"{lr}_elbow"], K[f"{lr}_wrist"], 0.075 * s, 0.075 * s, instance,
-                                      body.skin_rgb, side=side))
-        parts.append(segment_box_mesh(K[f"{lr}_hip"], K[f"{lr}_knee"], 0.14 * s, 0.14 * s, instance,
-                                      body.trousers_rgb, side=side))
-        ankle = K[f"{lr}_ankle"]
-        parts.append(segment_box_mesh(K[f"{lr}_knee"], ankle - [0, 0, 0.06 * s], 0.11 * s, 0.11 * s, instance,
-                                      body.trousers_rgb, side=side))
+        seg(K[f"{lr}_shoulder"], K[f"{lr}_elbow"], 0.09, 0.09, shirt)
+        seg(K[f"{lr}_elbow"], K[f"{lr}_wrist"], 0.075, 0.075, skin)
+        seg(K[f"{lr}_hip"], K[f"{lr}_knee"], 0.14, 0.14, trousers)
+        seg(K[f"{lr}_knee"], K[f"{lr}_ankle"] - 0.06 * s * up, 0.11, 0.11, trousers)
+    wd_a = np.array(wd)
+    limbs = segment_boxes_mesh(np.array(p0), np.array(p1), wd_a[:, 0], wd_a[:, 1], side, instance, np.array(colours))
+    # head: a box around the head centre, turned with the head
+    head = box_mesh(hc, np.array([0.19, 0.16, 0.23]) * s, pose.yaw + pose.head_yaw, instance, body.skin_rgb)
+    parts = [head, limbs]
     return concatenate_meshes(parts)

@@ -172,8 +172,10 @@ class Renderer:
         shade = self.params.ambient + (1.0 - self.params.ambient) * np.abs(mesh.face_normal @ self._light)
         rgb = np.clip(mesh.face_rgb * shade[:, None], 0, 255).astype(np.uint8)
         inst = np.r_[mesh.face_instance.astype(np.int32), np.int32(0)]
-        rgb = np.concatenate([rgb, np.zeros((1, 3), dtype=np.uint8)])
-        return mesh.tri_face.astype(np.int64), inst, rgb
+        rgba = np.zeros((len(rgb) + 1, 4), dtype=np.uint8)
+        rgba[:-1, :3] = rgb
+        # packed as one uint32 per face: gathering 4-byte words is much faster than (N, 3) uint8 rows
+        return mesh.tri_face.astype(np.int64), inst, rgba.view(np.uint32).ravel()
 
     def _build(self, dynamic: list[tuple]) -> object:
         o3d = self._o3d
@@ -288,17 +290,26 @@ class Renderer:
         z[no_return] = 0.0
         depth = z.reshape(H, W)
         instance = face_inst[face].reshape(H, W)
-        image = face_rgb[face].reshape(H, W, 3) if rgb else None
+        image = None
+        if rgb:
+            image = np.ascontiguousarray(face_rgb[face].view(np.uint8).reshape(H, W, 4)[:, :, :3])
         return RenderResult(depth, instance, image, rays_cast)
 
-    def cast_distances(self, origins: np.ndarray, targets: np.ndarray) -> np.ndarray:
-        """Fraction of the way from each origin (N, 3) to its target (N, 3) at which the static scene is first hit.
+    def cast_distances(self, origins: np.ndarray, targets: np.ndarray, dynamic: Mesh | None = None) -> np.ndarray:
+        """Distance (metres) from each origin (N, 3) towards its target (N, 3) to the first surface hit.
 
-        Returns values in [0, inf): ``>= 1`` means the segment is free (nothing
-        static in between); used for keypoint occlusion tests.
+        The static scene plus ``dynamic`` (e.g. the person's body) is tested;
+        ``inf`` where nothing is hit.  Used for keypoint occlusion tests.
         """
         o = np.asarray(origins, dtype=np.float32).reshape(-1, 3)
         d = np.asarray(targets, dtype=np.float32).reshape(-1, 3) - o
-        rays = np.concatenate([o, d], axis=1)
-        out = self._static_scene.cast_rays(self._o3d.core.Tensor(rays), nthreads=self.params.nthreads)
+        length = np.linalg.norm(d, axis=1)
+        d = d / np.maximum(length, 1e-9)[:, None]
+        rays = np.ascontiguousarray(np.concatenate([o, d], axis=1), dtype=np.float32)
+        scene = self._static_scene
+        if dynamic is not None and len(dynamic.triangles):
+            o3d = self._o3d
+            scene = self._build([(o3d.core.Tensor(np.ascontiguousarray(dynamic.vertices, dtype=np.float32)),
+                                  o3d.core.Tensor(np.ascontiguousarray(dynamic.triangles, dtype=np.uint32)))])
+        out = scene.cast_rays(self._o3d.core.Tensor(rays), nthreads=self.params.nthreads)
         return out["t_hit"].numpy().astype(float)

@@ -89,6 +89,8 @@ class SimParams:
         Pixels an object needs in the person's camera to count as seen.
     min_keypoints : int
         Keypoints (of 17) in view and unoccluded for the person to count as visible to the robot.
+    keypoint_depth_tolerance_m : float
+        A keypoint is unoccluded when the first surface on its ray is at most this far in front of it.
     person_obs_sigma_m : float
         Nominal 1-sigma of the person's own object observations (their covariance).
     localisation_sigma_m, localisation_sigma_rad : float
@@ -103,12 +105,13 @@ class SimParams:
     person_speed_mps: tuple[float, float] = (0.8, 1.4)
     dwell_s: tuple[float, float] = (1.0, 4.0)
     follow_distance_m: tuple[float, float] = (1.5, 2.2)
-    robot_max_speed_mps: float = 1.4
+    robot_max_speed_mps: float = 1.0
     robot_pan_rate_dps: float = 90.0
     robot_camera_height_m: float = 1.1
     robot_radius_m: float = 0.18
     min_object_pixels: int = 20
     min_keypoints: int = 8
+    keypoint_depth_tolerance_m: float = 0.15
     person_obs_sigma_m: float = 0.03
     localisation_sigma_m: float = 0.02
     localisation_sigma_rad: float = 0.01
@@ -398,6 +401,7 @@ class EpisodeStream:
                 return self._random_visit(agent)
         person = WalkingAgent(start.copy(), 0.0, person_next)
         person.legs.extend(first_legs)
+        person.obstacle = lambda: follower.position
         if first_legs and isinstance(first_legs[0], Walk):
             _, heading = first_legs[0].at(0.3)
             person.yaw = heading
@@ -467,9 +471,11 @@ class EpisodeStream:
                                     instance_labels=self.instance_labels, person_keypoints=kp.copy(), agent="robot")
             else:
                 T_loc = None
-            n_kp = self._keypoints_visible(renderer, T_robot, kp)
+            n_kp = self._keypoints_visible(renderer, T_robot, kp, person_body)
             visible, observations = self._person_perception(person_view, T_person, t, obs_cov)
-            estimator.update(observations, t)
+            result = estimator.update(observations, t)
+            if k == 0 or any(kind == "match" for _, kind in result.assignments):
+                person_belief = estimator.belief()  # otherwise nothing changed: share the last copy
             person_frame = None
             if self.render:
                 person_frame = Frame(t=t, camera=cam, T_world_cam=T_person, depth=person_view.depth,
@@ -478,7 +484,7 @@ class EpisodeStream:
             self.stats["steps"] += 1
             yield EpisodeStep(
                 t=t, robot_frame=robot_frame, person_frame=person_frame, true_state=true_state,
-                person_belief=estimator.belief(), person_pose=ppose, robot_pose=rpose, person_keypoints=kp,
+                person_belief=person_belief, person_pose=ppose, robot_pose=rpose, person_keypoints=kp,
                 robot_T_world_cam=T_robot, person_T_world_cam=T_person, visible_to_person=visible,
                 person_visible_to_robot=n_kp >= p.min_keypoints, n_keypoints_visible=n_kp,
                 carried=dict(self._carried), robot_T_world_cam_localised=T_loc,
@@ -519,7 +525,13 @@ class EpisodeStream:
         out[:3, 3] = T[:3, 3] + T[:3, :3] @ v
         return out
 
-    def _keypoints_visible(self, renderer: Renderer, T_world_cam: np.ndarray, kp: np.ndarray) -> int:
+    def _keypoints_visible(self, renderer: Renderer, T_world_cam: np.ndarray, kp: np.ndarray, body: Mesh) -> int:
+        """Keypoints inside the image, within range, and not hidden by the scene or the body itself.
+
+        A keypoint (a joint centre, inside the body) counts as unoccluded when the
+        first surface along its ray is no more than ``keypoint_depth_tolerance_m``
+        in front of it: the body's own surface there, not a wall or the far side of the torso.
+        """
         cam = self.camera
         pc = transform_points(invert_pose(T_world_cam), kp)
         uv, z = cam.project(pc)
@@ -528,10 +540,9 @@ class EpisodeStream:
             return 0
         origin = T_world_cam[:3, 3]
         targets = kp[inside]
-        frac = renderer.cast_distances(np.repeat(origin[None], len(targets), axis=0), targets)
+        hit = renderer.cast_distances(np.repeat(origin[None], len(targets), axis=0), targets, body)
         length = np.linalg.norm(targets - origin, axis=1)
-        free = frac * length >= length - 0.05
-        return int(free.sum())
+        return int((hit >= length - self.params.keypoint_depth_tolerance_m).sum())
 
     def _person_perception(self, view, T_world_cam: np.ndarray, t: float, cov: np.ndarray
                            ) -> tuple[set[str], list[Observation]]:
