@@ -123,3 +123,18 @@ def test_random_reasoner_seeded_and_near_half(activity_map):
     assert 0.35 < r1.overall.recall < 0.65
     with pytest.raises(ValidationError, match="not in the activity map"):
         evaluate(RandomReasoner(seed=1, activity_map=activity_map), [Query("juggling", ("mug",))], activity_map)
+
+
+def test_fit_threshold_equals_brute_force(rng):
+    for _ in range(20):
+        n = int(rng.integers(2, 40))
+        s = np.round(rng.random(n), 2)  # ties on purpose
+        y = rng.random(n) < 0.3
+        y[0] = True
+        th = fit_threshold([s[:n // 2], s[n // 2:]], [y[:n // 2], y[n // 2:]])
+        best = max(precision_recall_f1(int(np.sum((s >= t) & y)), int(np.sum((s >= t) & ~y)),
+                                       int(np.sum((s < t) & y)))[2] for t in np.r_[s, s.max() + 1])
+        got = precision_recall_f1(int(np.sum((s >= th) & y)), int(np.sum((s >= th) & ~y)), int(np.sum((s < th) & y)))
+        assert got[2] == pytest.approx(best)
+    with pytest.raises(ValidationError, match="must match"):
+        fit_threshold([np.array([0.1, 0.2])], [np.array([True])])

@@ -313,20 +313,32 @@ def fit_threshold(scores: Sequence[np.ndarray], labels: Sequence[np.ndarray]) ->
     Candidates are the midpoints between consecutive distinct scores (plus one
     below the lowest and one above the highest); among equally good
     candidates the median one is taken (the middle of the best plateau).
+    O(n log n) in the number of scored objects.
     """
-    all_s = np.unique(np.concatenate([np.asarray(s, float) for s in scores])) if scores else np.zeros(0)
-    if all_s.size == 0:
+    s_all = np.concatenate([np.asarray(s, float).ravel() for s in scores]) if scores else np.zeros(0)
+    y_all = np.concatenate([np.asarray(y, bool).ravel() for y in labels]) if labels else np.zeros(0, bool)
+    if s_all.size == 0:
         raise ValidationError("fit_threshold needs at least one scored object")
-    cands = np.concatenate([[all_s[0] - 1e-6], 0.5 * (all_s[1:] + all_s[:-1]), [all_s[-1] + 1e-6]])
-    s_all = np.concatenate([np.asarray(s, float) for s in scores])
-    y_all = np.concatenate([np.asarray(y, bool) for y in labels])
-    # vectorised micro counts for every candidate
-    pred = s_all[None, :] >= cands[:, None]
-    tp = (pred & y_all).sum(1)
-    fp = (pred & ~y_all).sum(1)
-    fn = (~pred & y_all).sum(1)
-    denom = 2 * tp + fp + fn
-    f1 = np.where(tp > 0, 2 * tp / np.maximum(denom, 1), 0.0)
+    if s_all.shape != y_all.shape:
+        raise ValidationError(f"scores and labels must match, got {s_all.size} scores and {y_all.size} labels")
+    # Sort descending; predicting "relevant" for everything at or above the k-th distinct score.
+    order = np.argsort(-s_all, kind="stable")
+    s_sorted, y_sorted = s_all[order], y_all[order]
+    tp_cum = np.cumsum(y_sorted)
+    fp_cum = np.cumsum(~y_sorted)
+    last = np.flatnonzero(np.r_[s_sorted[1:] != s_sorted[:-1], True])  # last index of each distinct score
+    n_pos = int(y_all.sum())
+    tp = np.r_[0, tp_cum[last]]
+    fp = np.r_[0, fp_cum[last]]
+    fn = n_pos - tp
+    f1 = np.where(tp > 0, 2 * tp / np.maximum(2 * tp + fp + fn, 1), 0.0)
+    distinct = s_sorted[last]  # descending
+    # Candidate j chooses the j highest distinct scores: above the maximum, midpoints, below the minimum.
+    m = len(distinct)
+    cands = np.empty(m + 1)
+    cands[0] = distinct[0] + 1e-6
+    cands[1:m] = 0.5 * (distinct[:-1] + distinct[1:])
+    cands[m] = distinct[-1] - 1e-6
     best = np.flatnonzero(np.isclose(f1, f1.max()))
     return float(cands[best[len(best) // 2]])
 
@@ -361,7 +373,10 @@ def evaluate(
     for k, q in enumerate(queries):
         if q.activity not in activity_map.activities:
             raise ValidationError(f"queries[{k}].activity {q.activity!r} is not in the activity map")
-        s, details = reasoner._score_with_details(q.activity, q.objects)
+        if not q.objects:
+            s, details = np.zeros(0), {}
+        else:
+            s, details = reasoner.score_with_details(q.activity, q.objects)
         s = np.asarray(s, dtype=float)
         if s.shape != (len(q.objects),):
             raise ReasonerError(f"{reasoner.name}: expected {len(q.objects)} scores, got shape {s.shape}")

@@ -146,7 +146,7 @@ class OllamaReasoner(BaseReasoner):
         log.debug("ollama prompt: %s", prompt)
         return self.client.generate(self.params.model, prompt, self._options())
 
-    def _score_with_details(self, activity: str, objects: tuple[str, ...]) -> tuple[np.ndarray, dict[str, Any]]:
+    def score_with_details(self, activity: str, objects: tuple[str, ...]) -> tuple[np.ndarray, dict[str, Any]]:
         uniq = list(dict.fromkeys(objects))
         names = {c: self.display(c) for c in uniq}
         calls = failures = 0
@@ -181,4 +181,4 @@ class OllamaReasoner(BaseReasoner):
 
     def score(self, activity: str, objects: Sequence[str]) -> np.ndarray:
         """1.0 for the objects the LLM calls relevant, 0.0 otherwise."""
-        return self._score_with_details(activity, tuple(objects))[0]
+        return self.score_with_details(activity, tuple(objects))[0]

@@ -134,7 +134,8 @@ class BaseReasoner:
         """Relevance scores, shape (n,), of the classes ``objects`` for ``activity``."""
         raise NotImplementedError
 
-    def _score_with_details(self, activity: str, objects: tuple[str, ...]) -> tuple[np.ndarray, dict[str, Any]]:
+    def score_with_details(self, activity: str, objects: tuple[str, ...]) -> tuple[np.ndarray, dict[str, Any]]:
+        """Scores, shape (n,), and reasoner-specific details (ints among them are counted by the evaluation)."""
         return np.asarray(self.score(activity, objects), dtype=float), {}
 
     def select(self, activity: str, objects: Sequence[Any], threshold: float | None = None) -> Selection:
@@ -157,7 +158,7 @@ class BaseReasoner:
         classes = as_classes(objects)
         if not classes:
             return Selection(activity, (), np.zeros(0), np.zeros(0, dtype=bool))
-        scores, details = self._score_with_details(activity, classes)
+        scores, details = self.score_with_details(activity, classes)
         if scores.shape != (len(classes),):
             raise ReasonerError(f"{self.name}: expected {len(classes)} scores, got shape {scores.shape}")
         th = self.threshold if threshold is None else float(threshold)
