@@ -205,3 +205,28 @@ def test_detection_scores():
     assert s.f1 == pytest.approx(2 * (2 / 3) * 0.5 / (2 / 3 + 0.5))
     empty = detection_scores(set(), set())
     assert empty.precision == empty.recall == 1.0
+
+
+def test_large_classes_use_the_assignment_solver_and_match_brute_force():
+    rng = np.random.default_rng(7)
+    a = make_belief(["mug"] * 6 + ["plate"] * 5, rng=rng)
+    b = make_belief(["mug"] * 6 + ["plate"] * 5, rng=rng)
+    assert smcc(a, b) == pytest.approx(brute_force_smcc(a, b), rel=1e-9)
+
+
+def test_expected_smcc_equals_the_mean_over_its_own_samples():
+    # the batched evaluation must agree with scoring each sample on its own
+    rng = np.random.default_rng(5)
+    est = make_belief(["mug", "mug", "mug", "plate", "book"], covs=0.3, rng=rng)
+    truth = make_belief(["mug", "mug", "mug", "plate", "book"], rng=rng)
+    m, s = expected_smcc(est, truth, n_samples=200, rng=np.random.default_rng(1), per_object=False)
+    draw = np.random.default_rng(1)
+    vals = []
+    samples = np.repeat(est.positions()[None], 200, axis=0)
+    for k, o in enumerate(est.objects()):
+        samples[:, k] = o.mean + np.einsum(
+            "nij,nj->ni", np.linalg.cholesky(np.repeat(o.cov[None], 200, 0)), draw.standard_normal((200, 3))
+        )
+    for smp in samples:
+        vals.append(smcc(BeliefState.from_arrays(est.ids, est.class_labels(), smp), truth))
+    assert m == pytest.approx(np.mean(vals), rel=1e-9) and s == pytest.approx(np.std(vals), rel=1e-9)

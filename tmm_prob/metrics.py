@@ -63,13 +63,27 @@ def _class_groups(belief: BeliefState, positions: np.ndarray | None = None) -> d
     return {c: np.array(v) for c, v in groups.items()}
 
 
-def _pair_costs(
+def _batched_costs(
     pa: np.ndarray, pb: np.ndarray, ga: dict[str, np.ndarray], gb: dict[str, np.ndarray], dims: int,
     unmatched_cost: float | None,
-) -> tuple[float, int]:
-    """Σ over classes of the min-cost assignment; returns (total, n_unmatched)."""
-    total = 0.0
+) -> tuple[np.ndarray, int]:
+    """Σ over classes of the min-cost assignment for a batch of position sets.
+
+    ``pa`` has shape (S, N, 3) (S samples of the first set), ``pb`` (M, 3).
+    Classes of up to four instances per side with equal counts are solved
+    exactly by enumerating all matchings, vectorised over the samples (one
+    instance: the distance; two: the cheaper of two pairings; ...); larger or
+    unequal classes go through ``linear_sum_assignment`` per sample.
+
+    Returns the totals, shape (S,), and the number of unmatched objects.
+    """
+    import itertools
+
+    S = pa.shape[0]
+    total = np.zeros(S)
     n_unmatched = 0
+    singles_a: list[int] = []
+    singles_b: list[int] = []
     for cls in dict.fromkeys([*ga, *gb]):
         ia = ga.get(cls, np.zeros(0, dtype=int))
         ib = gb.get(cls, np.zeros(0, dtype=int))
@@ -78,18 +92,38 @@ def _pair_costs(
                 f"class {cls!r} has {len(ia)} objects in a and {len(ib)} in b; "
                 "pass unmatched_cost=<metres per unmatched object> to score unequal sets"
             )
-        if len(ia) and len(ib):
-            if len(ia) == 1 and len(ib) == 1:
-                total += float(np.linalg.norm(pa[ia[0], :dims] - pb[ib[0], :dims]))
-            else:
-                cost = np.linalg.norm(pa[ia, None, :dims] - pb[None, ib, :dims], axis=2)
-                r, c = linear_sum_assignment(cost)
-                total += float(cost[r, c].sum())
         extra = abs(len(ia) - len(ib))
         if extra:
             n_unmatched += extra
             total += extra * float(unmatched_cost)  # type: ignore[arg-type]
+        if not (len(ia) and len(ib)):
+            continue
+        if len(ia) == len(ib) == 1:
+            singles_a.append(int(ia[0]))
+            singles_b.append(int(ib[0]))
+            continue
+        d = np.linalg.norm(pa[:, ia, None, :dims] - pb[None, None, ib, :dims], axis=3)  # (S, na, nb)
+        if len(ia) == len(ib) and len(ia) <= 4:
+            perms = np.array(list(itertools.permutations(range(len(ib)))))  # (P, n)
+            rows = np.arange(len(ia))
+            total += d[:, rows[None, :], perms].sum(axis=2).min(axis=1)
+        else:
+            for k in range(S):
+                r, c = linear_sum_assignment(d[k])
+                total[k] += float(d[k][r, c].sum())
+    if singles_a:
+        sa, sb = np.array(singles_a), np.array(singles_b)
+        total += np.linalg.norm(pa[:, sa, :dims] - pb[None, sb, :dims], axis=2).sum(axis=1)
     return total, n_unmatched
+
+
+def _pair_costs(
+    pa: np.ndarray, pb: np.ndarray, ga: dict[str, np.ndarray], gb: dict[str, np.ndarray], dims: int,
+    unmatched_cost: float | None,
+) -> tuple[float, int]:
+    """Σ over classes of the min-cost assignment; returns (total, n_unmatched)."""
+    totals, n_unmatched = _batched_costs(pa[None], pb, ga, gb, dims, unmatched_cost)
+    return float(totals[0]), n_unmatched
 
 
 def smcc(a: BeliefState, b: BeliefState, dims: int = 3, unmatched_cost: float | None = None) -> float:
@@ -380,7 +414,7 @@ def expected_smcc(
         )
     ge, gt = _class_groups(estimate), _class_groups(truth)
     pt = truth.positions()
-    vals = np.array([_pair_costs(s, pt, ge, gt, dims, None)[0] for s in samples])
+    vals, _ = _batched_costs(samples, pt, ge, gt, dims, None)
     if per_object:
         vals = vals / max(n, len(truth))
     return float(vals.mean()), float(vals.std())

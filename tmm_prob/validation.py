@@ -8,6 +8,7 @@ the boundary and then trusts the arrays.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -71,13 +72,45 @@ def check_array(
 
 
 def check_vector(value: Any, name: str, size: int = 3) -> np.ndarray:
-    """Return ``value`` as a finite float vector of length ``size``."""
+    """Return ``value`` as a finite float vector of length ``size`` (a copy when it was already one)."""
+    arr = value if isinstance(value, np.ndarray) and value.dtype == np.float64 else None
+    if arr is not None and arr.shape == (size,):
+        # fast path for the common case (called for every object of every belief built)
+        if all(math.isfinite(x) for x in arr.tolist()):
+            return arr
     return check_array(value, name, shape=(size,))
 
 
+def _sym_pd_3x3(a: list) -> bool | None:
+    """Fast verdict for a 3x3 nested list of finite floats: True (well-conditioned SPD), False, or None (ask eigvalsh).
+
+    Sylvester's criterion on the leading minors.  With ``s`` the largest
+    diagonal entry, ``λmax <= 3 s`` and ``det <= λmin λmax²``, so a
+    determinant above ``3e-11 s³`` guarantees ``λmin > 1e-12 λmax``;
+    anything closer to singular is left to the exact check.
+    """
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
+    scale = max(abs(a00), abs(a11), abs(a22))
+    tol = 1e-9 + 1e-6 * scale
+    if abs(a01 - a10) > tol or abs(a02 - a20) > tol or abs(a12 - a21) > tol:
+        return False
+    m2 = a00 * a11 - a01 * a01
+    m3 = a00 * (a11 * a22 - a12 * a12) - a01 * (a01 * a22 - a12 * a02) + a02 * (a01 * a12 - a11 * a02)
+    if a00 <= 0.0 or m2 <= 0.0 or m3 <= 0.0:
+        return False
+    return True if m3 > 3e-11 * scale**3 else None
+
+
 def is_valid_covariance(cov: np.ndarray, tol: float = 1e-12) -> bool:
-    """True when ``cov`` is a finite, symmetric, positive-definite square matrix."""
+    """True when ``cov`` is a finite, symmetric, positive-definite square matrix (condition number < 1/tol)."""
     cov = np.asarray(cov, dtype=float)
+    if cov.shape == (3, 3) and tol == 1e-12:
+        a = cov.tolist()
+        if not all(math.isfinite(x) for row in a for x in row):
+            return False
+        verdict = _sym_pd_3x3(a)
+        if verdict is not None:
+            return verdict
     if cov.ndim != 2 or cov.shape[0] != cov.shape[1] or not np.all(np.isfinite(cov)):
         return False
     if not np.all(np.abs(cov - cov.T) <= 1e-9 + 1e-6 * np.abs(cov.T)):  # np.allclose(cov, cov.T), without its overhead
@@ -96,11 +129,15 @@ def is_finite_vector(value: Any, size: int = 3) -> bool:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         return False
-    return arr.shape == (size,) and bool(np.all(np.isfinite(arr)))
+    return arr.shape == (size,) and all(math.isfinite(x) for x in arr.tolist())
 
 
 def check_covariance(value: Any, name: str, size: int = 3) -> np.ndarray:
-    """Return ``value`` as a symmetric positive-definite ``(size, size)`` matrix."""
+    """Return ``value`` as a symmetric positive-definite ``(size, size)`` matrix (symmetrised)."""
+    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.shape == (3, 3) == (size, size):
+        a = value.tolist()
+        if all(math.isfinite(x) for row in a for x in row) and _sym_pd_3x3(a):
+            return 0.5 * (value + value.T)
     cov = check_array(value, name, shape=(size, size))
     if not is_valid_covariance(cov):
         raise ValidationError(
