@@ -129,3 +129,13 @@ def test_missing_key_message():
     b = make_belief(["mug"])
     with pytest.raises(KeyError, match="no object with id 'plate_0'"):
         b["plate_0"]
+
+
+def test_copy_of_a_mixture_is_deep():
+    comps = (GaussianComponent(0.4, [0, 0, 0], np.eye(3) * 0.01), GaussianComponent(0.6, [1, 0, 0], np.eye(3) * 0.02))
+    o = ObjectBelief("a", "mug", [1, 0, 0], np.eye(3) * 0.02, p_seen=0.6, components=comps)
+    c = o.copy()
+    c.components[0].mean[0] = 9.0
+    c.components[1].cov[0, 0] = 9.0
+    assert o.components[0].mean[0] == 0.0 and o.components[1].cov[0, 0] == 0.02
+    assert c.p_seen == 0.6 and c.components[1].weight == 0.6

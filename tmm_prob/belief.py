@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -64,6 +64,14 @@ class GaussianComponent:
     weight: float
     mean: np.ndarray
     cov: np.ndarray | None = None
+
+    def copy(self) -> GaussianComponent:
+        """A deep copy (not validated again)."""
+        out = object.__new__(GaussianComponent)
+        object.__setattr__(out, "weight", self.weight)
+        object.__setattr__(out, "mean", self.mean.copy())
+        object.__setattr__(out, "cov", None if self.cov is None else self.cov.copy())
+        return out
 
     def __post_init__(self) -> None:
         w = float(self.weight)
@@ -142,16 +150,13 @@ class ObjectBelief:
                 raise ValidationError(f"component weights of object {self.id!r} must sum to 1, got {total:.6f}")
 
     def copy(self) -> ObjectBelief:
-        """A deep copy (arrays copied)."""
-        return replace(
-            self,
-            mean=self.mean.copy(),
-            cov=None if self.cov is None else self.cov.copy(),
-            components=tuple(
-                GaussianComponent(c.weight, c.mean.copy(), None if c.cov is None else c.cov.copy())
-                for c in self.components
-            ),
-        )
+        """A deep copy (arrays copied; the validated fields are not checked again)."""
+        out = object.__new__(ObjectBelief)
+        out.__dict__.update(self.__dict__)
+        out.mean = self.mean.copy()
+        out.cov = None if self.cov is None else self.cov.copy()
+        out.components = tuple(c.copy() for c in self.components)
+        return out
 
     def mixture(self) -> tuple[GaussianComponent, ...]:
         """The belief as a mixture: ``components``, or the single Gaussian ``(mean, cov)``."""
