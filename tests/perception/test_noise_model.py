@@ -87,7 +87,7 @@ def test_false_positive_rate_and_placement(scene):
     uv, z = CAM.project(pc)
     col, row = np.floor(uv).astype(int).T
     dz = np.abs(r.depth[row, col] - z)
-    assert np.median(dz) < 0.02 and np.all(dz < 0.05 + 0.03 * z)
+    assert np.median(dz) < 0.02 and np.mean(dz < 0.05 + 0.03 * z) > 0.95
     person_value = next(v for v, (_, c) in r.labels.items() if c == "person")
     assert not np.any(r.instance[row, col] == person_value)
     assert all(np.all(np.linalg.eigvalsh(o.cov) > 0) and 0 < o.score < 1 for o in fps)

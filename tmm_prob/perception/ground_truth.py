@@ -101,22 +101,27 @@ def instance_regions(instance: np.ndarray, labels, stats: Counter | None = None)
 
     stats = stats if stats is not None else Counter()
     inst = np.asarray(instance)
-    values, inverse = np.unique(inst, return_inverse=True)
-    inverse = inverse.reshape(inst.shape)
-    # labels for find_objects: 1..len(values), background (0) excluded below
-    boxes = ndimage.find_objects(inverse + 1)
+    if not np.issubdtype(inst.dtype, np.integer):
+        inst = inst.astype(np.int64)
     labels = labels or {}
+    lo, hi = (int(inst.min()), int(inst.max())) if inst.size else (0, 0)
+    if lo >= 0 and hi <= 4 * inst.size + 1024:
+        # small non-negative ids (the usual case): bounding boxes straight from the image, no sort
+        boxes = ndimage.find_objects(inst)
+        values = [v for v in range(1, hi + 1) if boxes[v - 1] is not None]
+        found = [(v, boxes[v - 1], None) for v in values]
+    else:
+        uniq, inverse = np.unique(inst, return_inverse=True)
+        inverse = inverse.reshape(inst.shape)
+        boxes = ndimage.find_objects(inverse + 1)
+        found = [(int(v), boxes[i], i) for i, v in enumerate(uniq) if v != 0 and boxes[i] is not None]
     out = []
-    for i, value in enumerate(values):
-        value = int(value)
-        if value == 0 or boxes[i] is None:
-            continue
+    for value, window, index in found:
         if value not in labels:
             stats["object_unlabelled_instance"] += 1
             continue
         object_id, cls = labels[value]
-        window = boxes[i]
-        mask = inverse[window] == i
+        mask = (inst[window] == value) if index is None else (inverse[window] == index)
         out.append(InstanceRegion(value, str(object_id), str(cls), window, mask, int(np.count_nonzero(mask))))
     return out
 

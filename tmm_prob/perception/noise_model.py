@@ -109,7 +109,8 @@ class NoiseModelParams:
     fp_radius_px : (float, float)
         Range of the radius (pixels) of a false positive's disc mask.
     fp_surface_tol_m : float
-        A false positive's mask keeps the pixels within this depth of its centre pixel, metres.
+        A false positive's mask keeps the pixels within this depth (plus 3 assumed sigma_z)
+        of its centre pixel, metres.
     fp_max_tries : int
         Centre pixels tried per false positive before it is given up (counted as
         ``false_positive_unplaced``).
@@ -354,11 +355,11 @@ class NoiseModelPerception(PerceptionBase):
         valid = valid_depth_mask(d)
         d[~valid] = 0.0
         if p.depth_sigma_base_m > 0 or p.depth_sigma_quad_per_m > 0:
-            z = d[valid].astype(float)
-            sigma = range_sigma_m(z, p.depth_sigma_base_m, p.depth_sigma_quad_per_m)
-            d[valid] = np.maximum(z + self.rng.normal(0.0, 1.0, z.shape) * sigma, 0.0).astype(np.float32)
+            z = d[valid]
+            sigma = range_sigma_m(z, p.depth_sigma_base_m, p.depth_sigma_quad_per_m).astype(np.float32)
+            d[valid] = np.maximum(z + self.rng.standard_normal(z.shape, dtype=np.float32) * sigma, 0.0)
         if p.depth_dropout_prob > 0:
-            d[self.rng.random(d.shape) < p.depth_dropout_prob] = 0.0
+            d[self.rng.random(d.shape, dtype=np.float32) < p.depth_dropout_prob] = 0.0
         return d
 
     # -- frame -----------------------------------------------------------------
@@ -454,7 +455,8 @@ class NoiseModelPerception(PerceptionBase):
                 cs = slice(max(col - ri, 0), min(col + ri + 1, W))
                 vv, uu = np.mgrid[rs, cs]
                 disc = (vv - row) ** 2 + (uu - col) ** 2 <= radius**2
-                mask = disc & usable[rs, cs] & (np.abs(depth[rs, cs] - depth[row, col]) <= p.fp_surface_tol_m)
+                tol = p.fp_surface_tol_m + 3.0 * float(p.projection.depth_sigma(depth[row, col]))
+                mask = disc & usable[rs, cs] & (np.abs(depth[rs, cs] - depth[row, col]) <= tol)
                 proj = project_mask(depth, mask, cam, p.projection, (rs, cs))
                 if proj is not None:
                     break
