@@ -45,7 +45,8 @@ def plot_smcc_curves(ax: Any, frames: Mapping[str, Any], band_from: str = "facto
     frames : mapping estimator name -> DataFrame
         Per-frame results with columns ``t`` and those of :data:`CURVES`
         (metres per object); ``expected_smcc_inference_std`` (if present in
-        ``frames[band_from]``) draws a ±1 σ band around the inference curve.
+        ``frames[band_from]``, with ``expected_smcc_inference_mean``) draws the
+        expected inference SMCC ± 1 σ under the probabilistic belief as a band.
     band_from : str
         Estimator whose expected-SMCC spread gives the band.
     """
@@ -59,15 +60,18 @@ def plot_smcc_curves(ax: Any, frames: Mapping[str, Any], band_from: str = "facto
             ax.plot(df["t"], df[col], ls, color=_COLOURS[col], lw=1.6,
                     label=f"{label} [{name}]" if col != "smcc_human_truth" else label)
         if name == band_from and "expected_smcc_inference_std" in df:
-            centre = df["smcc_inference"].to_numpy(float)
+            mean = df["expected_smcc_inference_mean"].to_numpy(float)
             sd = df["expected_smcc_inference_std"].to_numpy(float)
-            ax.fill_between(df["t"], centre - sd, centre + sd, color=_COLOURS["smcc_inference"], alpha=0.2, lw=0,
-                            label=r"±1 σ (expected SMCC spread)")
+            ok = np.isfinite(mean) & np.isfinite(sd)
+            if ok.any():
+                t = df["t"].to_numpy(float)[ok]
+                ax.fill_between(t, mean[ok] - sd[ok], mean[ok] + sd[ok], color=_COLOURS["smcc_inference"],
+                                alpha=0.2, lw=0, label=f"E[SMCC] ± 1 σ under the belief [{name}]")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("SMCC per object [m]")
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="best")
     return ax
 
 

@@ -1,21 +1,29 @@
-"""``tmm-prob demo``: the main job — a small end-to-end run that prints SMCC."""
+"""``tmm-prob demo``: the main job — simulate the default ParentsAreOut episode, run both estimators, write a report."""
 
 from __future__ import annotations
 
 import argparse
 
-from ..quickstart import run_quickstart
+from ..experiments import RunConfig, run_comparison
+from ..report import markdown_table, summary_table, write_report
+from .common import progress_bar
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="run the end-to-end demo", description=__doc__)
+    p = sub.add_parser("demo", help="simulate ParentsAreOut, run both estimators, write a report",
+                       description=__doc__)
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="episode length, seconds (default: the scenario's, 60)")
+    p.add_argument("--out", default="report", metavar="DIR", help="report folder (default ./report)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    r = run_quickstart(seed=args.seed)
-    print(f"{r.n_objects} objects, {r.n_moved} moved; deterministic estimator (Algorithm 1)")
-    print(f"SMCC per object before updates: {r.smcc_initial:.3f} m")
-    print(f"SMCC per object after updates:  {r.smcc_updated:.3f} m")
+    config = RunConfig(scenario="ParentsAreOut", seed=args.seed, duration_s=args.duration)
+    result = run_comparison(config, progress=progress_bar("demo"))
+    out = write_report(result, args.out)
+    heads, cells = summary_table(result.summary())
+    print(markdown_table(heads, cells))
+    print(f"report written to {out}/summary.md ({result.timings['total']:.1f} s)")
     return 0

@@ -1,0 +1,49 @@
+"""``tmm-prob ablation``: the paper's ablation — detection × pose × trajectory, both estimators, mean ± std over seeds.
+
+Every combination runs on the same simulated episode per seed (one
+simulation feeds all variants).  ``learned`` detection or pose needs model
+weights this installation does not have; asking for it is a clear error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+from pathlib import Path
+
+from ..experiments import ABLATION_DETECTION, ABLATION_POSE, TRAJECTORY_MODES, ablation_variants, make_jobs
+from ..experiments import run_sweep, save_rows
+from ..report import ablation_table, markdown_table
+from .common import add_episode_args, config_from_args, parse_seeds
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("ablation", help="detection x pose x trajectory ablation over seeds", description=__doc__)
+    add_episode_args(p, seed=False)
+    p.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-2"), help="e.g. 0-9 or 0,3,5 (default 0-2)")
+    p.add_argument("--detection", nargs="+", default=list(ABLATION_DETECTION), help="detection back ends")
+    p.add_argument("--pose", nargs="+", default=list(ABLATION_POSE), help="person-pose back ends")
+    p.add_argument("--trajectory", nargs="+", default=list(TRAJECTORY_MODES), choices=TRAJECTORY_MODES)
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: CPUs; 0 = in-process)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="run on a Dask cluster")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for summary.csv/.parquet/.json and table.md")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    base = config_from_args(args, seed=0)
+    variants = ablation_variants(args.detection, args.pose, args.trajectory)
+    jobs = make_jobs(base, variants, args.seeds)
+    rows, errors = run_sweep(jobs, scheduler=args.scheduler, max_workers=args.workers,
+                             progress=functools.partial(tqdm, total=len(jobs), desc="ablation", unit="episode"))
+    out = Path(args.out)
+    save_rows(rows, out)
+    heads, cells = ablation_table(rows)
+    text = markdown_table(heads, cells)
+    (out / "table.md").write_text(text + "\n")
+    print(text)
+    for e in errors:
+        print(f"failed: {e}")
+    return 1 if errors and not rows else 0

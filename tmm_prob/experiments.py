@@ -1,0 +1,787 @@
+"""Experiments: run episodes through both estimators, sweeps and ablations, results in open formats.
+
+This is the layer the CLI and the notebooks call (evo's ``main_ape.ape``
+pattern): plain functions that return result objects.  Nothing here parses
+arguments or plots.
+
+One simulation stream feeds many *variants* at once — a variant is an
+estimator (``factor_graph`` or ``deterministic``) together with the object
+detection back end, the person-pose back end and the trajectory mode of the
+human-belief inference — so that every variant sees identical frames, and an
+ablation costs one simulation per seed instead of one per row.  Perception
+back ends and robot estimators are shared between the variants that use the
+same ones.
+
+Figures of merit per frame (DESIGN section 2), metres per object:
+
+* ``smcc_inference`` — SMCC(β̂_human, β_human), the inference error (headline);
+* ``smcc_human_truth`` — SMCC(β_human, β_true), how wrong the person is;
+* ``smcc_robot`` — SMCC(β_robot, β_true), how wrong the robot is;
+* for the probabilistic estimator also ``coverage_robot`` / ``nees_robot``
+  (calibration of β_robot against β_true), ``coverage_human`` (β_human inside
+  the 95 % region of β̂_human), and ``expected_smcc_inference_mean`` / ``_std``
+  (SMCC(β̂_human, β_human) with its spread under the belief).
+
+Results save as ``config.json``, ``frames.csv`` (+ ``frames.parquet``),
+``summary.json``, ``events.json`` and belief JSON files under ``beliefs/``,
+plus the occupancy grid in map_server format — no pickle.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .belief import BeliefState, load_belief, save_belief
+from .errors import FormatError, ValidationError
+from .estimators.base import UpdateResult
+from .metrics import coverage, expected_smcc, gospa, nees, smcc_per_object
+from .world.occupancy import OccupancyGrid, load_map, save_map
+
+__all__ = [
+    "ESTIMATORS",
+    "TRAJECTORY_MODES",
+    "PERCEPTION_CHOICES",
+    "Variant",
+    "RunConfig",
+    "VariantResult",
+    "EpisodeResult",
+    "run_episode",
+    "run_comparison",
+    "run_variants",
+    "load_result",
+    "RESULT_FORMAT_VERSION",
+    "ablation_variants",
+    "make_jobs",
+    "sweep_job",
+    "run_sweep",
+    "save_rows",
+    "load_rows",
+    "make_perception",
+    "make_robot_estimator",
+    "make_human_pipeline",
+]
+
+logger = logging.getLogger(__name__)
+
+ESTIMATORS = ("factor_graph", "deterministic")
+TRAJECTORY_MODES = ("astar", "ground_truth", "none")
+#: Perception back ends: ground truth, a noise-model preset (``noise_model`` = ``noise_model:paper_like``), learned.
+PERCEPTION_CHOICES = ("ground_truth", "noise_model", "noise_model:clean", "noise_model:paper_like",
+                      "noise_model:hard", "learned")
+RESULT_FORMAT_VERSION = 1
+
+
+def _normalise_perception(spec: str, field_name: str) -> str:
+    if spec == "noise_model":
+        spec = "noise_model:paper_like"
+    if spec in ("gt", "GT"):
+        spec = "ground_truth"
+    if spec not in PERCEPTION_CHOICES:
+        raise ValidationError(f"{field_name} must be one of {PERCEPTION_CHOICES}, got {spec!r}")
+    return spec
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One pipeline configuration fed from the shared stream.
+
+    Attributes
+    ----------
+    estimator : {"factor_graph", "deterministic"}
+    detection : str
+        Object detection back end (see :data:`PERCEPTION_CHOICES`).
+    pose : str
+        Person-pose back end (keypoints → sightings), same choices.
+    trajectory : {"astar", "ground_truth", "none"}
+        How the human inference fills the gaps between sightings.
+    """
+
+    estimator: str = "factor_graph"
+    detection: str = "ground_truth"
+    pose: str = "ground_truth"
+    trajectory: str = "astar"
+
+    def __post_init__(self) -> None:
+        if self.estimator not in ESTIMATORS:
+            raise ValidationError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
+        if self.trajectory not in TRAJECTORY_MODES:
+            raise ValidationError(f"trajectory must be one of {TRAJECTORY_MODES}, got {self.trajectory!r}")
+        object.__setattr__(self, "detection", _normalise_perception(self.detection, "detection"))
+        object.__setattr__(self, "pose", _normalise_perception(self.pose, "pose"))
+
+    @property
+    def name(self) -> str:
+        """A short unique label, e.g. ``factor_graph|ground_truth|ground_truth|astar``."""
+        return "|".join((self.estimator, self.detection, self.pose, self.trajectory))
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What to simulate and how to score it.
+
+    Attributes
+    ----------
+    scenario : str
+        ``ParentsAreOut``, ``StaticWalkthrough`` or ``CleanUp``.
+    seed : int
+        Seeds the simulation and every noise model (derived per back end).
+    household : str
+        Built-in household name or a JSON path.
+    duration_s : float or None
+        Episode length, seconds (None: the scenario's default).
+    rate_hz : float
+        Frames per second.
+    metrics_every : int
+        Compute the costlier figures (coverage, NEES, expected SMCC) every this many frames (and at the last).
+    expected_smcc_samples : int
+        Monte Carlo samples of the expected SMCC.
+    checkpoints : int
+        Evenly spaced instants at which beliefs are kept (for active assistance).
+    """
+
+    scenario: str = "ParentsAreOut"
+    seed: int = 0
+    household: str = "default"
+    duration_s: float | None = None
+    rate_hz: float = 10.0
+    metrics_every: int = 5
+    expected_smcc_samples: int = 64
+    checkpoints: int = 6
+
+    def __post_init__(self) -> None:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ValidationError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if self.duration_s is not None and not (np.isfinite(self.duration_s) and self.duration_s > 0):
+            raise ValidationError(f"duration_s must be > 0, got {self.duration_s!r}")
+        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise ValidationError(f"rate_hz must be > 0, got {self.rate_hz!r}")
+        for name in ("metrics_every", "expected_smcc_samples", "checkpoints"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValidationError(f"{name} must be a positive integer, got {value!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RunConfig:
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = set(d) - known
+        if unknown:
+            raise ValidationError(f"unknown config field(s) {sorted(unknown)}; known: {sorted(known)}")
+        return cls(**d)
+
+
+@dataclass
+class VariantResult:
+    """The outcome of one variant over one episode.
+
+    Attributes
+    ----------
+    variant : Variant
+    frames : dict of str -> list
+        Per-frame figures of merit (columns of equal length; NaN where not computed).
+    events : list of dict
+        Sightings, relocations and missing flags (``t``, ``kind``, ``object_id`` ...).
+    beliefs : dict of str -> BeliefState
+        Final ``robot`` and ``human_inferred`` beliefs.
+    checkpoints : list of dict
+        ``{"t": float, "robot": BeliefState, "human_inferred": BeliefState}``.
+    inferred_path : ndarray, shape (N, 3)
+        ``(t, x, y)`` of the person's inferred trajectory.
+    timings : dict of str -> float
+        Seconds spent in the robot estimator and the human inference.
+    stats : dict of str -> int
+        The estimators' counters.
+    """
+
+    variant: Variant
+    frames: dict[str, list]
+    events: list[dict]
+    beliefs: dict[str, BeliefState]
+    checkpoints: list[dict]
+    inferred_path: np.ndarray
+    timings: dict[str, float]
+    stats: dict[str, int]
+
+    def frame_table(self):
+        """Per-frame results as a pandas DataFrame (one row per frame)."""
+        import pandas as pd
+
+        df = pd.DataFrame(self.frames)
+        for k, v in asdict(self.variant).items():
+            df[k] = v
+        return df
+
+    def summary(self) -> dict[str, Any]:
+        """Final and mean figures of merit of this variant."""
+        out: dict[str, Any] = dict(asdict(self.variant))
+        f = self.frames
+        for col in ("smcc_inference", "smcc_human_truth", "smcc_robot"):
+            vals = np.asarray(f[col], float)
+            out[f"final_{col}"] = float(vals[-1]) if len(vals) else float("nan")
+            out[f"mean_{col}"] = float(np.nanmean(vals)) if len(vals) else float("nan")
+        for col in ("coverage_robot", "nees_robot", "coverage_human", "expected_smcc_inference_mean",
+                    "expected_smcc_inference_std"):
+            vals = np.asarray(f.get(col, []), float)
+            finite = vals[np.isfinite(vals)]
+            out[f"final_{col}"] = float(finite[-1]) if len(finite) else float("nan")
+        out["robot_update_ms_median"] = float(np.nanmedian(f["robot_update_ms"])) if f["robot_update_ms"] else float("nan")
+        out.update({f"time_{k}_s": v for k, v in self.timings.items()})
+        return out
+
+
+@dataclass
+class EpisodeResult:
+    """Everything a run produced: the variants' results and the shared ground truth.
+
+    Attributes
+    ----------
+    config : RunConfig
+    variants : dict of str -> VariantResult
+        Keyed by :attr:`Variant.name`.
+    truth : dict of str -> BeliefState
+        Final ``true`` state and ``human_true`` (β_human).
+    truth_checkpoints : list of dict
+        ``{"t", "true", "human_true"}`` at the checkpoints.
+    person_path : ndarray, shape (T, 3)
+        ``(t, x, y)`` of the person's true path.
+    grid : OccupancyGrid
+    sim_events : list of dict
+        The simulator's relocation events.
+    timings : dict of str -> float
+        Seconds: ``simulation``, ``perception``, ``metrics``, ``total``.
+    sim_stats : dict
+    """
+
+    config: RunConfig
+    variants: dict[str, VariantResult]
+    truth: dict[str, BeliefState]
+    truth_checkpoints: list[dict]
+    person_path: np.ndarray
+    grid: OccupancyGrid
+    sim_events: list[dict]
+    timings: dict[str, float]
+    sim_stats: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> VariantResult:
+        """A variant by full name, or by estimator name when only one variant uses it."""
+        if key in self.variants:
+            return self.variants[key]
+        hits = [v for v in self.variants.values() if v.variant.estimator == key]
+        if len(hits) == 1:
+            return hits[0]
+        raise KeyError(f"no single variant {key!r}; have {list(self.variants)}")
+
+    def to_dataframe(self):
+        """All variants' per-frame results in one long pandas DataFrame (with the config columns)."""
+        import pandas as pd
+
+        df = pd.concat([v.frame_table() for v in self.variants.values()], ignore_index=True)
+        df["scenario"] = self.config.scenario
+        df["seed"] = self.config.seed
+        df["household"] = self.config.household
+        return df
+
+    def summary(self) -> list[dict[str, Any]]:
+        """One row per variant: final / mean figures of merit, with the config."""
+        rows = []
+        for v in self.variants.values():
+            row = {"scenario": self.config.scenario, "seed": self.config.seed, "household": self.config.household}
+            row.update(v.summary())
+            rows.append(row)
+        return rows
+
+    # -- I/O ---------------------------------------------------------------------
+    def save(self, directory: str | Path) -> Path:
+        """Write the result to ``directory`` in open formats; returns the directory."""
+        out = Path(directory)
+        (out / "beliefs").mkdir(parents=True, exist_ok=True)
+        meta = {
+            "format": "tmm_prob.result",
+            "format_version": RESULT_FORMAT_VERSION,
+            "config": self.config.to_dict(),
+            "variants": {k: asdict(v.variant) for k, v in self.variants.items()},
+            "timings": self.timings,
+            "sim_stats": {k: (int(v) if isinstance(v, (int, np.integer)) else v) for k, v in self.sim_stats.items()},
+        }
+        (out / "config.json").write_text(json.dumps(meta, indent=1))
+        (out / "summary.json").write_text(json.dumps(self.summary(), indent=1))
+        df = self.to_dataframe()
+        df.to_csv(out / "frames.csv", index=False)
+        try:
+            df.to_parquet(out / "frames.parquet", index=False)
+        except ImportError:  # pragma: no cover - pyarrow is a core dependency
+            logger.info("pyarrow missing: frames.parquet not written")
+        events = {
+            "simulator": self.sim_events,
+            "variants": {k: v.events for k, v in self.variants.items()},
+        }
+        (out / "events.json").write_text(json.dumps(events, indent=1, default=float))
+        extra = {
+            "person_path": self.person_path.tolist(),
+            "inferred_paths": {k: v.inferred_path.tolist() for k, v in self.variants.items()},
+            "variant_timings": {k: v.timings for k, v in self.variants.items()},
+            "variant_stats": {k: v.stats for k, v in self.variants.items()},
+        }
+        (out / "paths.json").write_text(json.dumps(extra))
+        save_map(self.grid, out / "map.yaml")
+        for name, b in self.truth.items():
+            save_belief(b, out / "beliefs" / f"final_{name}.json")
+        for k, cp in enumerate(self.truth_checkpoints):
+            for name in ("true", "human_true"):
+                save_belief(cp[name], out / "beliefs" / f"checkpoint_{k}_{name}.json")
+        for key, v in self.variants.items():
+            tag = _file_tag(key)
+            for name, b in v.beliefs.items():
+                save_belief(b, out / "beliefs" / f"final_{name}{tag}.json")
+            for k, cp in enumerate(v.checkpoints):
+                for name in ("robot", "human_inferred"):
+                    save_belief(cp[name], out / "beliefs" / f"checkpoint_{k}_{name}{tag}.json")
+        return out
+
+
+def _file_tag(variant_name: str) -> str:
+    """File-name suffix of a variant: none for the default factor-graph pipeline, else the label."""
+    if variant_name == Variant().name:
+        return ""
+    return "__" + variant_name.replace("|", "__").replace(":", "-")
+
+
+def load_result(directory: str | Path) -> EpisodeResult:
+    """Read a result written by :meth:`EpisodeResult.save`.
+
+    Raises
+    ------
+    FormatError
+        If the directory is not a result of a supported version (the message names what is wrong).
+    """
+    import pandas as pd
+
+    d = Path(directory)
+    cfg_path = d / "config.json"
+    if not cfg_path.is_file():
+        raise FormatError(f"{d} is not a tmm_prob result directory (no config.json)")
+    try:
+        meta = json.loads(cfg_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise FormatError(f"{cfg_path} is not valid JSON: {exc}") from exc
+    if meta.get("format") != "tmm_prob.result":
+        raise FormatError(f"{cfg_path}: field 'format' must be 'tmm_prob.result', got {meta.get('format')!r}")
+    if meta.get("format_version") != RESULT_FORMAT_VERSION:
+        raise FormatError(
+            f"{cfg_path}: field 'format_version' must be {RESULT_FORMAT_VERSION}, got {meta.get('format_version')!r}"
+        )
+    config = RunConfig.from_dict(meta["config"])
+    df = pd.read_csv(d / "frames.csv")
+    events = json.loads((d / "events.json").read_text())
+    extra = json.loads((d / "paths.json").read_text())
+    variants: dict[str, VariantResult] = {}
+    vcols = list(Variant.__dataclass_fields__)
+    for key, vd in meta["variants"].items():
+        variant = Variant(**vd)
+        sub = df[(df[vcols] == pd.Series(vd)).all(axis=1)]
+        frames = {c: sub[c].tolist() for c in sub.columns if c not in vcols + ["scenario", "seed", "household"]}
+        tag = _file_tag(key)
+        beliefs = {name: load_belief(d / "beliefs" / f"final_{name}{tag}.json") for name in ("robot", "human_inferred")}
+        cps = []
+        k = 0
+        while (d / "beliefs" / f"checkpoint_{k}_robot{tag}.json").exists():
+            cps.append({name: load_belief(d / "beliefs" / f"checkpoint_{k}_{name}{tag}.json")
+                        for name in ("robot", "human_inferred")})
+            cps[-1]["t"] = cps[-1]["robot"].t
+            k += 1
+        variants[key] = VariantResult(
+            variant, frames, events["variants"].get(key, []), beliefs, cps,
+            np.asarray(extra["inferred_paths"].get(key, []), float).reshape(-1, 3),
+            extra["variant_timings"].get(key, {}), extra["variant_stats"].get(key, {}),
+        )
+    truth = {name: load_belief(d / "beliefs" / f"final_{name}.json") for name in ("true", "human_true")}
+    tcps = []
+    k = 0
+    while (d / "beliefs" / f"checkpoint_{k}_true.json").exists():
+        tcps.append({name: load_belief(d / "beliefs" / f"checkpoint_{k}_{name}.json") for name in ("true", "human_true")})
+        tcps[-1]["t"] = tcps[-1]["true"].t
+        k += 1
+    return EpisodeResult(
+        config, variants, truth, tcps, np.asarray(extra["person_path"], float).reshape(-1, 3),
+        load_map(d / "map.yaml"), events["simulator"], meta.get("timings", {}), meta.get("sim_stats", {}),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Building the pipelines
+# --------------------------------------------------------------------------------------------
+def _derived_seed(seed: int, label: str) -> np.random.SeedSequence:
+    """A reproducible, label-specific seed (so that each back end has its own stream)."""
+    import zlib
+
+    return np.random.SeedSequence([int(seed), zlib.crc32(label.encode())])
+
+
+def make_perception(spec: str, seed: int):
+    """A perception back end from its spec (``ground_truth``, ``noise_model:<preset>``, ``learned``)."""
+    from .perception import GroundTruthPerception, NoiseModelPerception
+
+    spec = _normalise_perception(spec, "perception")
+    if spec == "ground_truth":
+        return GroundTruthPerception()
+    if spec.startswith("noise_model:"):
+        preset = spec.split(":", 1)[1]
+        return NoiseModelPerception(preset, rng=np.random.default_rng(_derived_seed(seed, spec)))
+    raise ValidationError(
+        "perception 'learned' (OWLv2 + SAM2 + a pose network) needs model weights that this installation "
+        "does not have; use ground_truth or noise_model:<preset>"
+    )
+
+
+def make_robot_estimator(kind: str):
+    """The robot estimator of a variant."""
+    if kind == "factor_graph":
+        from .estimators.factor_graph import FactorGraphEstimator, FactorGraphParams
+
+        return FactorGraphEstimator(FactorGraphParams())
+    if kind == "deterministic":
+        from .estimators.deterministic import DeterministicEstimator
+
+        return DeterministicEstimator()
+    raise ValidationError(f"estimator must be one of {ESTIMATORS}, got {kind!r}")
+
+
+def make_human_pipeline(kind: str, robot_estimator, grid: OccupancyGrid, trajectory: str,
+                        sight_grid: OccupancyGrid | None = None):
+    """The human-belief pipeline of a variant (probabilistic or the deterministic baseline)."""
+    from .human.deterministic import DeterministicHumanBelief
+    from .human.inference import HumanBeliefInference, HumanInferenceParams
+
+    params = HumanInferenceParams(trajectory_mode=trajectory)
+    cls = HumanBeliefInference if kind == "factor_graph" else DeterministicHumanBelief
+    return cls(robot_estimator, grid, params, sight_grid=sight_grid)
+
+
+def _checkpoint_steps(n_steps: int, k: int) -> list[int]:
+    """``k`` evenly spaced step indices ending at the last step."""
+    return sorted({int(round(x)) for x in np.linspace(n_steps / k, n_steps, k) - 1})
+
+
+# --------------------------------------------------------------------------------------------
+# Running
+# --------------------------------------------------------------------------------------------
+def run_variants(
+    config: RunConfig,
+    variants: Sequence[Variant],
+    progress: Callable[[Iterable], Iterable] | None = None,
+    episode: Any | None = None,
+) -> EpisodeResult:
+    """Simulate (or replay) one episode and feed it to every variant.
+
+    Parameters
+    ----------
+    config : RunConfig
+    variants : sequence of Variant
+        Distinct variants; they share perception back ends and robot estimators where they can.
+    progress : callable, optional
+        Wraps the step iterator (e.g. ``tqdm``); the CLI passes a progress bar.
+    episode : Episode, optional
+        A stored episode (:func:`tmm_prob.sim.load_episode`, with frames) to replay instead of simulating.
+
+    Returns
+    -------
+    EpisodeResult
+    """
+    from .human.trajectory import trajectory_from_poses
+    from .sim import iter_episode
+    from .sim.person import eye_point
+
+    if not isinstance(config, RunConfig):
+        raise ValidationError(f"config must be a RunConfig, got {type(config).__name__}")
+    variants = list(dict.fromkeys(variants))
+    if not variants:
+        raise ValidationError("variants must not be empty")
+    t_start = time.perf_counter()
+    if episode is None:
+        stream = iter_episode(config.scenario, config.seed, config.household, config.duration_s, config.rate_hz)
+        n_steps = stream.n_steps
+        steps: Iterable = stream
+    else:
+        stream = episode
+        steps = episode.steps
+        n_steps = len(episode.steps)
+        if n_steps == 0 or episode.steps[0].robot_frame is None:
+            raise ValidationError("episode must hold rendered robot frames (load_episode of an episode saved with frames)")
+    grid = stream.grid
+    sight_grid = stream.household.occupancy_grid(grid.resolution, furniture=False) if hasattr(
+        stream, "household") else None
+
+    # shared components ------------------------------------------------------
+    perceptions = {spec: make_perception(spec, config.seed) for v in variants for spec in (v.detection, v.pose)}
+    robots = {(v.estimator, v.detection): None for v in variants}
+    for key in robots:
+        est = make_robot_estimator(key[0])
+        est.initialize(stream.initial_robot_belief)
+        robots[key] = est
+    humans = {}
+    for v in variants:
+        h = make_human_pipeline(v.estimator, robots[(v.estimator, v.detection)], grid, v.trajectory, sight_grid)
+        h.initialize(stream.initial_person_belief)
+        humans[v] = h
+
+    cps = set(_checkpoint_steps(n_steps, config.checkpoints))
+    cols = ("t", "smcc_inference", "smcc_human_truth", "smcc_robot", "coverage_robot", "nees_robot",
+            "coverage_human", "expected_smcc_inference_mean", "expected_smcc_inference_std",
+            "n_observations", "n_sightings", "robot_update_ms", "human_update_ms")
+    frames = {v: {c: [] for c in cols} for v in variants}
+    events = {v: [] for v in variants}
+    checkpoints = {v: [] for v in variants}
+    paths = {v: [] for v in variants}
+    timings = {v: {"robot_s": 0.0, "human_s": 0.0} for v in variants}
+    truth_cps: list[dict] = []
+    person_path = []
+    pose_times: list[float] = []
+    pose_eyes: list[np.ndarray] = []
+    pose_heads: list[float] = []
+    last_sighting_t = {v: None for v in variants}
+    t_perception = t_metrics = 0.0
+    rng = np.random.default_rng(_derived_seed(config.seed, "metrics"))
+    step = None
+    wrap = progress or (lambda it: it)
+    for k, step in enumerate(wrap(steps)):
+        t = float(step.t)
+        pp = step.person_pose
+        person_path.append((t, pp.x, pp.y))
+        pose_times.append(t)
+        pose_eyes.append(eye_point(pp))
+        pose_heads.append(pp.yaw + pp.head_yaw)
+        frame = step.robot_frame
+        sensor = frame.sensor_view()
+        # perception, once per back end
+        t0 = time.perf_counter()
+        perceived = {spec: p.perceive(frame) for spec, p in perceptions.items()}
+        t_perception += time.perf_counter() - t0
+        # robot estimators, once per (estimator, detection)
+        results: dict[tuple[str, str], UpdateResult] = {}
+        robot_ms: dict[tuple[str, str], float] = {}
+        for key, est in robots.items():
+            obs = perceived[key[1]][0]
+            t0 = time.perf_counter()
+            results[key] = est.update(obs, t, sensor)
+            robot_ms[key] = 1e3 * (time.perf_counter() - t0)
+        # human pipelines
+        for v, h in humans.items():
+            key = (v.estimator, v.detection)
+            res = results[key]
+            timings[v]["robot_s"] += robot_ms[key] / 1e3
+            t0 = time.perf_counter()
+            h.observe_robot(res)
+            sightings = perceived[v.pose][1]
+            for s in sightings:
+                poses = None
+                if v.trajectory == "ground_truth":
+                    t_prev = last_sighting_t[v]
+                    lo = 0 if t_prev is None else int(np.searchsorted(pose_times, t_prev, side="right"))
+                    poses = trajectory_from_poses(pose_times[lo:], np.array(pose_eyes[lo:]), pose_heads[lo:],
+                                                  t_start=t_prev)
+                verdict = h.on_sighting(s, poses)
+                if verdict not in ("gated", "skipped"):
+                    last_sighting_t[v] = s.t
+                    events[v].append({"t": t, "kind": "sighting", "x": float(s.position[0]),
+                                      "y": float(s.position[1]), "verdict": verdict})
+                    traj = h.last_trajectory
+                    if traj is not None and len(traj):
+                        paths[v].extend((float(a), float(b), float(c)) for a, b, c in
+                                        zip(traj.times, traj.eyes[:, 0], traj.eyes[:, 1]))
+            dt_h = time.perf_counter() - t0
+            timings[v]["human_s"] += dt_h
+            for oid in res.relocated:
+                events[v].append({"t": t, "kind": "relocation", "object_id": oid})
+            for oid in res.missing:
+                events[v].append({"t": t, "kind": "missing", "object_id": oid})
+            f = frames[v]
+            f["t"].append(t)
+            f["n_observations"].append(len(perceived[v.detection][0]))
+            f["n_sightings"].append(len(sightings))
+            f["robot_update_ms"].append(robot_ms[key])
+            f["human_update_ms"].append(1e3 * dt_h)
+        # metrics
+        t0 = time.perf_counter()
+        full = (k % config.metrics_every == 0) or k == n_steps - 1
+        for v, h in humans.items():
+            robot_b = robots[(v.estimator, v.detection)].belief()
+            human_b = h.belief()
+            f = frames[v]
+            f["smcc_inference"].append(smcc_per_object(human_b, step.person_belief))
+            f["smcc_human_truth"].append(smcc_per_object(step.person_belief, step.true_state))
+            f["smcc_robot"].append(smcc_per_object(robot_b, step.true_state))
+            prob = v.estimator == "factor_graph" and full
+            f["coverage_robot"].append(coverage(robot_b, step.true_state, statuses=("tracked",)) if prob else np.nan)
+            f["nees_robot"].append(nees(robot_b, step.true_state) if prob else np.nan)
+            f["coverage_human"].append(coverage(human_b, step.person_belief, rng=rng, n_samples=400) if prob else np.nan)
+            if prob:
+                m, s = expected_smcc(human_b, step.person_belief, n_samples=config.expected_smcc_samples, rng=rng)
+            else:
+                m = s = np.nan
+            f["expected_smcc_inference_mean"].append(m)
+            f["expected_smcc_inference_std"].append(s)
+            if k in cps:
+                checkpoints[v].append({"t": t, "robot": robot_b, "human_inferred": human_b})
+        if k in cps:
+            truth_cps.append({"t": t, "true": step.true_state.copy(), "human_true": step.person_belief.copy()})
+        t_metrics += time.perf_counter() - t0
+    if step is None:
+        raise ValidationError("the episode has no steps")
+    t_total = time.perf_counter() - t_start
+
+    out: dict[str, VariantResult] = {}
+    for v, h in humans.items():
+        est = robots[(v.estimator, v.detection)]
+        stats = {f"robot.{a}": int(b) for a, b in est.stats.items()}
+        stats.update({f"human.{a}": int(b) for a, b in h.stats.items()})
+        stats.update({f"perception.{a}": int(b) for a, b in perceptions[v.detection].stats.items()})
+        final_robot, final_human = est.belief(), h.belief()
+        g = gospa(final_robot, step.true_state, c=1.0, p=2.0)
+        frames_v = frames[v]
+        res = VariantResult(v, frames_v, events[v], {"robot": final_robot, "human_inferred": final_human},
+                            checkpoints[v], np.asarray(paths[v], float).reshape(-1, 3), timings[v], stats)
+        res.stats["gospa_robot_x1000"] = int(round(1000 * g.total))
+        out[v.name] = res
+    sim_events = [e.to_dict() for e in stream.events]
+    return EpisodeResult(
+        config, out, {"true": step.true_state.copy(), "human_true": step.person_belief.copy()}, truth_cps,
+        np.asarray(person_path, float), grid, sim_events,
+        {"perception": t_perception, "metrics": t_metrics,
+         "simulation_and_estimation": t_total - t_perception - t_metrics, "total": t_total},
+        dict(stream.stats),
+    )
+
+
+def run_episode(config: RunConfig, estimator: str = "factor_graph", perception: str = "ground_truth",
+                pose: str | None = None, trajectory: str = "astar",
+                progress: Callable[[Iterable], Iterable] | None = None) -> EpisodeResult:
+    """One estimator on one episode (``pose`` defaults to the ``perception`` back end)."""
+    v = Variant(estimator, perception, perception if pose is None else pose, trajectory)
+    return run_variants(config, [v], progress)
+
+
+def run_comparison(config: RunConfig, perception: str = "ground_truth", pose: str | None = None,
+                   trajectory: str = "astar", progress: Callable[[Iterable], Iterable] | None = None
+                   ) -> EpisodeResult:
+    """Both estimators side by side on identical frames, observations and sightings."""
+    pose = perception if pose is None else pose
+    return run_variants(config, [Variant(e, perception, pose, trajectory) for e in ESTIMATORS], progress)
+
+
+# --------------------------------------------------------------------------------------------
+# Sweeps and ablations
+# --------------------------------------------------------------------------------------------
+#: The ablation axes that this installation can run (``learned`` needs model weights; see make_perception).
+ABLATION_DETECTION = ("ground_truth", "noise_model:paper_like")
+ABLATION_POSE = ("ground_truth", "noise_model:paper_like")
+
+
+def ablation_variants(
+    detection: Sequence[str] = ABLATION_DETECTION,
+    pose: Sequence[str] = ABLATION_POSE,
+    trajectory: Sequence[str] = TRAJECTORY_MODES,
+    estimators: Sequence[str] = ESTIMATORS,
+) -> list[Variant]:
+    """The paper's ablation structure: every detection × pose × trajectory combination, for each estimator."""
+    return [Variant(e, d, p, tr) for d in detection for p in pose for tr in trajectory for e in estimators]
+
+
+def make_jobs(
+    base: RunConfig,
+    variants: Sequence[Variant],
+    seeds: Sequence[int],
+    scenarios: Sequence[str] | None = None,
+    households: Sequence[str] | None = None,
+    out_dir: str | Path | None = None,
+) -> list[dict]:
+    """Sweep jobs (plain dicts) over scenario × household × seed; each job runs every variant on one episode."""
+    jobs = []
+    for sc in scenarios or [base.scenario]:
+        for hh in households or [base.household]:
+            for seed in seeds:
+                cfg = replace(base, scenario=sc, household=hh, seed=int(seed))
+                job = {"config": cfg.to_dict(), "variants": [asdict(v) for v in variants]}
+                if out_dir is not None:
+                    job["out"] = str(Path(out_dir) / f"{sc}__{Path(str(hh)).stem}__seed{int(seed)}")
+                jobs.append(job)
+    return jobs
+
+
+def sweep_job(job: dict) -> dict:
+    """Run one sweep job: plain data in, plain data out (the summary rows and timings).
+
+    A job that fails returns its error instead of raising, so that one bad
+    job does not lose a whole sweep; :func:`run_sweep` reports it.
+    """
+    try:
+        config = RunConfig.from_dict(job["config"])
+        variants = [Variant(**v) for v in job["variants"]]
+        result = run_variants(config, variants)
+        if job.get("out"):
+            result.save(job["out"])
+        return {"rows": result.summary(), "timings": result.timings, "error": None}
+    except (ValidationError, FormatError) as exc:
+        return {"rows": [], "timings": {}, "error": f"{type(exc).__name__}: {exc}", "config": job.get("config")}
+
+
+def run_sweep(
+    jobs: Sequence[dict],
+    scheduler: str | None = None,
+    max_workers: int | None = None,
+    progress: Callable[[Iterable], Iterable] | None = None,
+) -> tuple[list[dict], list[str]]:
+    """Run sweep jobs locally (processes), serially (``max_workers=0``) or on a Dask cluster (``scheduler``).
+
+    Returns
+    -------
+    rows : list of dict
+        All summary rows (one per variant and episode), in job order.
+    errors : list of str
+        One line per failed job.
+    """
+    from .sweep import map_jobs
+
+    results = map_jobs(sweep_job, list(jobs), scheduler=scheduler, max_workers=max_workers, progress=progress)
+    rows = [row for r in results for row in r["rows"]]
+    errors = [f"{r['config']}: {r['error']}" for r in results if r["error"]]
+    return rows, errors
+
+
+def save_rows(rows: Sequence[dict], directory: str | Path, name: str = "summary") -> list[Path]:
+    """Save summary rows as CSV, Parquet and JSON under ``directory``; returns the paths."""
+    import pandas as pd
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    df = pd.DataFrame(list(rows))
+    paths = [d / f"{name}.csv", d / f"{name}.json"]
+    df.to_csv(paths[0], index=False)
+    paths[1].write_text(json.dumps(list(rows), indent=1, default=float))
+    try:
+        df.to_parquet(d / f"{name}.parquet", index=False)
+        paths.append(d / f"{name}.parquet")
+    except ImportError:  # pragma: no cover
+        pass
+    return paths
+
+
+def load_rows(directory: str | Path, name: str = "summary"):
+    """Summary rows saved by :func:`save_rows`, as a pandas DataFrame."""
+    import pandas as pd
+
+    d = Path(directory)
+    if (d / f"{name}.parquet").exists():
+        return pd.read_parquet(d / f"{name}.parquet")
+    if (d / f"{name}.csv").exists():
+        return pd.read_csv(d / f"{name}.csv")
+    raise FormatError(f"{d} holds no {name}.parquet or {name}.csv (was it written by a tmm_prob sweep?)")
