@@ -2,11 +2,22 @@
 
 ``tracking`` (person track, filterpy Kalman filter), ``trajectory`` (optimal
 grid paths between sightings, time-parameterised), ``visibility`` (graded
-field of view x range x occlusion weights).
+field of view x range x occlusion weights), ``inference`` (the probabilistic
+pipeline feeding a second factor graph) and ``deterministic`` (the paper's
+baseline on the same inputs).  gtsam is imported only when a
+:class:`HumanBeliefInference` is initialised.
 """
 
 from __future__ import annotations
 
+from .deterministic import DeterministicHumanBelief
+from .inference import (
+    TRAJECTORY_MODES,
+    HumanBeliefInference,
+    HumanInferenceParams,
+    SightingPipeline,
+    human_factor_graph_params,
+)
 from .tracking import PersonTrack, TrackParams, TrackState, clean_sighting
 from .trajectory import (
     FreeSpace,
@@ -20,6 +31,12 @@ from .trajectory import (
 from .visibility import VisibilityModel, VisibilityParams, binary_visibility, visibility_weights
 
 __all__ = [
+    "HumanBeliefInference",
+    "HumanInferenceParams",
+    "SightingPipeline",
+    "TRAJECTORY_MODES",
+    "human_factor_graph_params",
+    "DeterministicHumanBelief",
     "PersonTrack",
     "TrackParams",
     "TrackState",

@@ -208,6 +208,10 @@ class PathPlanner:
         Metres.
     search_cell_m : float or None
         See :class:`TrajectoryParams`.
+    tolerance : float
+        A pooled path longer than ``(1 + tolerance)`` x the optimistic lower
+        bound (plus two pooled cells of discretisation) is replaced by the
+        exact fine search.
 
     Attributes
     ----------
@@ -216,14 +220,18 @@ class PathPlanner:
     factor : int
         Pooling factor of the search grid (1: the inflated grid itself).
     stats : Counter
-        ``paths``, ``coarse``, ``fine``, ``fine_fallback``, ``unreachable``, ``snapped``.
+        ``paths``, ``coarse``, ``coarse_detour``, ``fine``, ``fine_fallback``, ``unreachable``, ``snapped``.
     """
 
-    def __init__(self, grid: OccupancyGrid, body_radius_m: float = 0.2, search_cell_m: float | None = 0.1) -> None:
+    def __init__(
+        self, grid: OccupancyGrid, body_radius_m: float = 0.2, search_cell_m: float | None = 0.1,
+        tolerance: float = 0.05,
+    ) -> None:
         if not isinstance(grid, OccupancyGrid):
             raise InputTypeError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
         self.grid = grid
         self.body_radius_m = check_positive(body_radius_m, "body_radius_m", allow_zero=True)
+        self.tolerance = check_positive(tolerance, "tolerance", allow_zero=True)
         self.inflated = grid.inflate(self.body_radius_m)
         if self.inflated.blocked.all() and not grid.blocked.all():
             log.warning("inflating by %.2f m closes every free cell; planning on the grid itself", body_radius_m)
@@ -242,9 +250,17 @@ class PathPlanner:
             hp, wp = -(-h // f) * f, -(-w // f) * f
             padded = np.ones((hp, wp), dtype=bool)
             padded[:h, :w] = b
-            pooled = padded.reshape(hp // f, f, wp // f, f).any(axis=(1, 3))
-            self.coarse = OccupancyGrid(pooled, grid.resolution * f, grid.origin)
+            blocks = padded.reshape(hp // f, f, wp // f, f)
+            self.coarse = OccupancyGrid(blocks.any(axis=(1, 3)), grid.resolution * f, grid.origin)
             self.coarse_free = FreeSpace(self.coarse)
+            # optimistic pooling (free where any cell is free) at twice the pooling: its optimum bounds the
+            # fine one from below (up to the discretisation) and costs a quarter of the pooled search
+            f2 = 2 * f
+            hp2, wp2 = -(-h // f2) * f2, -(-w // f2) * f2
+            padded2 = np.ones((hp2, wp2), dtype=bool)
+            padded2[:h, :w] = b
+            self._optimistic = OccupancyGrid(padded2.reshape(hp2 // f2, f2, wp2 // f2, f2).all(axis=(1, 3)),
+                                             grid.resolution * f2, grid.origin)
         self._mcp: dict[str, object] = {}
         self.stats: Counter = Counter()
 
@@ -321,7 +337,19 @@ class PathPlanner:
         links = self.inflated.segments_blocked(np.stack([s, mid[-1]]), np.stack([mid[0], g]))
         if links.any():
             return None
-        return np.vstack([s, mid, g])
+        pts = np.vstack([s, mid, g])
+        # near-optimality check against the optimistic pooled grid: a detour forced by a passage that the
+        # conservative pooling closed shows as a gap between the two, and the fine search runs instead
+        opt = self._optimistic
+        cs_o, cg_o = opt.world_to_cell(s), opt.world_to_cell(g)
+        if not np.array_equal(cs_o, cg_o):
+            low = self._search("optimistic", opt, cs_o, cg_o)
+            if low is not None:
+                lower = path_length(opt.cell_to_world(low)) - 2.0 * opt.resolution * math.sqrt(2.0)
+                if path_length(pts) > (1.0 + self.tolerance) * lower + 2.0 * opt.resolution:
+                    self.stats["coarse_detour"] += 1
+                    return None
+        return pts
 
 
 # --------------------------------------------------------------------------

@@ -210,8 +210,17 @@ class VisibilityModel:
         elevation = np.arctan2(dz.ravel()[cand], np.sqrt(dxy2.ravel()[cand]))
         return cand, ii, jj, dist, bearing, elevation
 
+    def _ranges(self, object_range_m: np.ndarray | None, m: int) -> np.ndarray:
+        if object_range_m is None:
+            return np.full(m, self.params.range_m)
+        r = np.broadcast_to(check_array(object_range_m, "object_range_m"), (m,)).astype(float)
+        if np.any(r <= 0):
+            raise ValidationError("object_range_m must be > 0")
+        return r
+
     def weights(
-        self, eyes: np.ndarray, headings: np.ndarray, objects: np.ndarray, heading_sigma: np.ndarray | None = None
+        self, eyes: np.ndarray, headings: np.ndarray, objects: np.ndarray, heading_sigma: np.ndarray | None = None,
+        object_range_m: np.ndarray | None = None,
     ) -> np.ndarray:
         """Graded visibility ``w[pose, object]``.
 
@@ -225,6 +234,8 @@ class VisibilityModel:
             Object positions, metres, world frame.
         heading_sigma : array_like, shape (N,), optional
             1-sigma heading uncertainty of each pose, radians (0 by default).
+        object_range_m : array_like, shape (M,), optional
+            Per-object ``range_m`` (small objects are noticed only up close), metres.
 
         Returns
         -------
@@ -237,10 +248,12 @@ class VisibilityModel:
         out = np.zeros(n * m)
         if n == 0 or m == 0:
             return out.reshape(n, m)
+        ranges = self._ranges(object_range_m, m)
         # beyond range_m + 5 falloff widths the range factor is < 3e-7
-        cand, ii, jj, dist, bearing, elevation = self._pairs(eyes, headings, objects, p.range_m + 5 * p.range_falloff_m)
+        cand, ii, jj, dist, bearing, elevation = self._pairs(eyes, headings, objects,
+                                                             float(ranges.max()) + 5 * p.range_falloff_m)
         sig_h = np.sqrt(heading_sigma**2 + np.radians(p.fov_falloff_deg) ** 2)[ii]
-        w = ndtr((p.range_m - dist) / p.range_falloff_m)
+        w = ndtr((ranges[jj] - dist) / p.range_falloff_m)
         w *= _soft_window(bearing, np.radians(p.fov_deg) / 2.0, sig_h, wrap=True)
         w *= _soft_window(elevation - np.radians(p.pitch_deg), np.radians(p.vfov_deg) / 2.0,
                           np.radians(p.vfov_falloff_deg), wrap=False)
@@ -250,8 +263,9 @@ class VisibilityModel:
             out[cand[keep]] = w[keep] * self._trace(eyes[k_i, :2], objects[k_j, :2], graded=True)
         return out.reshape(n, m)
 
-    def visible(self, eyes: np.ndarray, headings: np.ndarray, objects: np.ndarray) -> np.ndarray:
-        """Binary visibility (the deterministic baseline): hard cone, hard range, centre ray.
+    def visible(self, eyes: np.ndarray, headings: np.ndarray, objects: np.ndarray,
+                object_range_m: np.ndarray | None = None) -> np.ndarray:
+        """Binary visibility (the deterministic baseline): hard cone, hard range (per object when given), the ray cast.
 
         Returns
         -------
@@ -262,8 +276,9 @@ class VisibilityModel:
         n, m = len(eyes), len(objects)
         if n == 0 or m == 0:
             return np.zeros((n, m), dtype=bool)
-        cand, ii, jj, dist, bearing, elevation = self._pairs(eyes, headings, objects, p.range_m)
-        inside = np.abs(bearing) <= np.radians(p.fov_deg) / 2.0
+        ranges = self._ranges(object_range_m, m)
+        cand, ii, jj, dist, bearing, elevation = self._pairs(eyes, headings, objects, float(ranges.max()))
+        inside = (np.abs(bearing) <= np.radians(p.fov_deg) / 2.0) & (dist <= ranges[jj])
         inside &= np.abs(elevation - np.radians(p.pitch_deg)) <= np.radians(p.vfov_deg) / 2.0
         keep = np.nonzero(inside)[0]
         out = np.zeros(n * m, dtype=bool)

@@ -1,0 +1,168 @@
+"""Speed of the human-inference geometry (issue 6, acceptance 4).
+
+Targets, on a 0.05 m grid of a 20 m x 20 m house (400 x 400 cells):
+
+* visibility weights for a 200-sample path x 500 objects: <= 50 ms;
+* a path across the grid (corner room to corner room): <= 30 ms.
+
+Also reported: the exact fine-grid search (``search_cell_m=None``) for the
+same queries and the length ratio of the default (pooled) search to the
+exact optimum — the price of its speed — and the binary baseline view.
+
+Run ``python benchmarks/bench_human.py`` (``--quick`` for a smoke run).
+Prints medians and writes ``benchmarks/results/bench_human.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from tmm_prob.human.trajectory import PathPlanner  # noqa: E402
+from tmm_prob.human.visibility import VisibilityModel  # noqa: E402
+from tmm_prob.world.occupancy import OccupancyGrid  # noqa: E402
+
+TARGET_WEIGHTS_MS = 50.0
+TARGET_PATH_MS = 30.0
+
+
+def house_grid(size_m: float = 20.0, resolution: float = 0.05, rooms: int = 4, seed: int = 0) -> OccupancyGrid:
+    """A ``rooms`` x ``rooms`` house: 0.1 m walls, a 0.9 m door in every inner wall of every room, 3 furniture blocks per room."""
+    rng = np.random.default_rng(seed)
+    n = int(round(size_m / resolution))
+    occ = np.zeros((n, n), dtype=bool)
+    t = max(1, int(round(0.1 / resolution)))
+    occ[:t] = occ[-t:] = True
+    occ[:, :t] = occ[:, -t:] = True
+    room = n // rooms
+    door = int(round(0.9 / resolution))
+    for k in range(1, rooms):
+        c = k * room
+        occ[:, c : c + t] = True
+        occ[c : c + t, :] = True
+    for k in range(1, rooms):
+        c = k * room
+        for j in range(rooms):
+            a = j * room + t + int(rng.integers(2, room - door - 2 * t))
+            occ[a : a + door, c : c + t] = False
+            a = j * room + t + int(rng.integers(2, room - door - 2 * t))
+            occ[c : c + t, a : a + door] = False
+    margin = int(round(0.8 / resolution))
+    for i in range(rooms):
+        for j in range(rooms):
+            for _ in range(3):
+                w, h = rng.integers(int(0.4 / resolution), int(1.5 / resolution), 2)
+                x = j * room + t + int(rng.integers(margin, room - w - margin))
+                y = i * room + t + int(rng.integers(margin, room - h - margin))
+                occ[y : y + h, x : x + w] = True
+    return OccupancyGrid(occ, resolution)
+
+
+def _median_ms(fn, repeats: int) -> tuple[float, list[float]]:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return float(np.median(times)), times
+
+
+def run(quick: bool = False, seed: int = 0) -> dict:
+    """Time the two targets; returns the result dict (also what is written as JSON)."""
+    rng = np.random.default_rng(seed)
+    size_m, n_objects, n_samples = (10.0, 100, 50) if quick else (20.0, 500, 200)
+    repeats = 3 if quick else 15
+    grid = house_grid(size_m, 0.05, rooms=2 if quick else 4, seed=seed)
+    planner = PathPlanner(grid, body_radius_m=0.2, search_cell_m=0.1)
+    exact = PathPlanner(grid, body_radius_m=0.2, search_cell_m=None)
+    free = np.argwhere(~planner.inflated.blocked)
+    # objects: on free cells and on furniture edges, heights 0 - 1.8 m
+    cells = free[rng.choice(len(free), n_objects, replace=False)]
+    objects = np.column_stack([grid.cell_to_world(cells[:, ::-1]), rng.uniform(0.0, 1.8, n_objects)])
+    start, goal = np.array([0.6, 0.6]), np.array([size_m - 0.6, size_m - 0.6])
+    path = planner.plan(start, goal)
+    if not path.reachable:
+        raise RuntimeError("benchmark house is not connected corner to corner")
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path.points, axis=0), axis=1))])
+    s = np.linspace(0.0, cum[-1], n_samples)
+    eyes = np.column_stack([np.interp(s, cum, path.points[:, 0]), np.interp(s, cum, path.points[:, 1]),
+                            np.full(n_samples, 1.6)])
+    headings = rng.uniform(-np.pi, np.pi, n_samples)
+    sigma = rng.uniform(0.05, 0.8, n_samples)
+    vis = VisibilityModel(grid)
+    vis.weights(eyes[:2], headings[:2], objects, sigma[:2])  # builds the signed distance field once
+    t_weights, all_w = _median_ms(lambda: vis.weights(eyes, headings, objects, sigma), repeats)
+    t_binary, _ = _median_ms(lambda: vis.visible(eyes, headings, objects), repeats)
+    planner.plan(start, goal)  # builds the MCP objects once
+    exact.plan(start, goal)
+    t_path, all_p = _median_ms(lambda: planner.plan(start, goal), repeats)
+    t_exact, _ = _median_ms(lambda: exact.plan(start, goal), repeats)
+    # near-optimality over random queries
+    q = rng.choice(len(free), (10 if quick else 40, 2), replace=False)
+    ratios = []
+    for a, b in q:
+        pa, pb = grid.cell_to_world(free[a, ::-1]), grid.cell_to_world(free[b, ::-1])
+        fast, best = planner.plan(pa, pb), exact.plan(pa, pb)
+        if fast.reachable and best.reachable and best.length > 0.5:
+            ratios.append(fast.length / best.length)
+    w = vis.weights(eyes, headings, objects, sigma)
+    result = {
+        "benchmark": "bench_human",
+        "quick": quick,
+        "grid_cells": list(grid.shape),
+        "resolution_m": grid.resolution,
+        "n_samples": n_samples,
+        "n_objects": n_objects,
+        "weights_median_ms": t_weights,
+        "weights_target_ms": TARGET_WEIGHTS_MS,
+        "weights_ms_all": all_w,
+        "nonzero_weight_fraction": float(np.mean(w > 0)),
+        "binary_visibility_median_ms": t_binary,
+        "path_median_ms": t_path,
+        "path_target_ms": TARGET_PATH_MS,
+        "path_ms_all": all_p,
+        "path_exact_median_ms": t_exact,
+        "path_length_m": path.length,
+        "path_length_ratio_to_exact": {
+            "median": float(np.median(ratios)) if ratios else None,
+            "max": float(np.max(ratios)) if ratios else None,
+            "n": len(ratios),
+        },
+        "machine": platform.platform(),
+        "python": platform.python_version(),
+    }
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small smoke run (10 m house, 50 x 100)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "bench_human.json")
+    args = parser.parse_args(argv)
+    result = run(quick=args.quick, seed=args.seed)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1))
+    r = result
+    print(f"visibility weights {r['n_samples']} x {r['n_objects']}: median {r['weights_median_ms']:.1f} ms "
+          f"(target <= {TARGET_WEIGHTS_MS:.0f} ms); binary view {r['binary_visibility_median_ms']:.1f} ms")
+    ratio = r["path_length_ratio_to_exact"]
+    print(f"path across {r['grid_cells'][1]} x {r['grid_cells'][0]} cells: median {r['path_median_ms']:.1f} ms "
+          f"(target <= {TARGET_PATH_MS:.0f} ms); exact fine search {r['path_exact_median_ms']:.1f} ms; "
+          f"length / optimum median {ratio['median']}, max {ratio['max']} over {ratio['n']} queries")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

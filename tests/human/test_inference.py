@@ -1,0 +1,229 @@
+"""HumanBeliefInference and the deterministic baseline on a synthetic walk through the two-room flat."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tmm_prob.belief import BeliefState, ObjectBelief
+from tmm_prob.errors import InputTypeError, NotInitializedError, ValidationError
+from tmm_prob.estimators.base import UpdateResult
+from tmm_prob.human.deterministic import DeterministicHumanBelief
+from tmm_prob.human.inference import HumanBeliefInference, HumanInferenceParams
+from tmm_prob.human.trajectory import trajectory_from_poses
+from tmm_prob.human.visibility import VisibilityParams
+from tmm_prob.metrics import coverage, expected_smcc, smcc_per_object
+
+from .conftest import sighting
+
+gtsam = pytest.importorskip("gtsam")
+from tmm_prob.estimators.factor_graph import FactorGraphEstimator  # noqa: E402
+
+# tidy place -> where the robot knows it is now
+OBJECTS = {
+    "mug_0": ("mug", (1.0, 3.6, 0.9), (6.0, 3.0, 0.9)),  # moved into room B, ahead of the walk
+    "mug_1": ("mug", (2.0, 0.4, 0.9), (2.0, 0.4, 0.9)),  # unmoved
+    "book_0": ("book", (7.0, 0.4, 0.9), (7.4, 3.5, 0.9)),  # moved within room B, ahead
+    "plate_0": ("plate", (6.0, 1.0, 0.9), (0.6, 0.5, 0.9)),  # moved into room A, behind the start
+}
+PARAMS = HumanInferenceParams(visibility=VisibilityParams(fov_deg=100.0))
+
+
+def _beliefs():
+    tidy = BeliefState([ObjectBelief(i, c, a, np.eye(3) * 0.05**2) for i, (c, a, _) in OBJECTS.items()], t=0.0)
+    now = BeliefState([ObjectBelief(i, c, b, np.eye(3) * 0.03**2) for i, (c, _, b) in OBJECTS.items()], t=0.0)
+    return tidy, now
+
+
+def _walk():
+    """The person walks east along y = 2 m from x = 1.5 to 6.5 m through the door, looking ahead."""
+    return [sighting(0.5 * k, (1.5 + 0.5 * k, 2.0), yaw=0.0) for k in range(11)]
+
+
+def _robot():
+    _, now = _beliefs()
+    est = FactorGraphEstimator()
+    est.initialize(now)
+    return est
+
+
+@pytest.fixture(scope="module")
+def walked(flat):
+    tidy, _ = _beliefs()
+    robot = _robot()
+    prob = HumanBeliefInference(robot, flat, PARAMS)
+    det = DeterministicHumanBelief(robot, flat, PARAMS)
+    for p in (prob, det):
+        p.initialize(tidy)
+        for s in _walk():
+            p.on_sighting(s)
+    return prob, det
+
+
+def test_moved_objects_ahead_are_seen_and_behind_are_not(walked):
+    prob, det = walked
+    ps = prob.p_seen()
+    assert ps["mug_0"] > 0.8 and ps["book_0"] > 0.8
+    assert ps["plate_0"] < 0.2
+    assert prob.stats["initially_moved"] == 3
+    assert prob.stats["pseudo_observations"] > 0
+    assert det.p_seen() == {"mug_0": 1.0, "mug_1": det.p_seen()["mug_1"], "book_0": 1.0, "plate_0": 0.0}
+
+
+def test_mixture_point_estimate_is_the_heavier_place_never_an_average(walked):
+    prob, det = walked
+    b = prob.belief()
+    ps = prob.p_seen()
+    # the mug seen at (6, 3) takes the nearest believed mug place, (2, 0.4) — slot mug_1 — as the
+    # person's own update (Algorithm 1, and the baseline on the same view) does; slot mug_0 keeps (1, 3.6)
+    expect = {
+        "mug_1": ((2.0, 0.4, 0.9), OBJECTS["mug_0"][2], ps["mug_0"]),
+        "book_0": (OBJECTS["book_0"][1], OBJECTS["book_0"][2], ps["book_0"]),
+    }
+    for oid, (old, new, p_new) in expect.items():
+        o = b[oid]
+        assert len(o.components) == 2
+        (c_old, c_new) = o.components
+        np.testing.assert_allclose(c_old.mean, old, atol=0.05)
+        np.testing.assert_allclose(c_new.mean, new, atol=0.05)
+        assert c_new.weight == pytest.approx(p_new) and c_old.weight == pytest.approx(1.0 - p_new)
+        top = max(o.components, key=lambda c: c.weight)
+        np.testing.assert_array_equal(o.mean, top.mean)  # the heavier place, not an average
+        np.testing.assert_array_equal(o.cov, top.cov)
+    assert not b["mug_0"].components
+    np.testing.assert_allclose(b["mug_0"].mean, OBJECTS["mug_0"][1])
+    np.testing.assert_allclose(b["plate_0"].mean, OBJECTS["plate_0"][1], atol=1e-9)
+    # never in view: p_seen is exactly 0 and the slot is the old place alone
+    assert ps["plate_0"] == 0.0 and not b["plate_0"].components
+    assert smcc_per_object(prob.point_belief(), det.belief()) < 0.05
+    assert all(o.cov is None for o in prob.point_belief().objects())
+
+
+def test_scores_against_a_person_who_saw_what_was_ahead(walked):
+    prob, det = walked
+    tidy, now = _beliefs()
+    # the person's true belief as the simulator defines it: Algorithm 1 fed what the person saw
+    # (the moved mug and book ahead); the plate behind stays tidy
+    from tmm_prob.estimators.deterministic import DeterministicEstimator
+    from tmm_prob.observation import Observation
+
+    person = DeterministicEstimator()
+    person.initialize(tidy)
+    person.update([Observation(OBJECTS[i][0], np.array(OBJECTS[i][2]), np.eye(3)) for i in ("mug_0", "book_0")], 5.0)
+    truth = person.belief()
+    assert smcc_per_object(prob.point_belief(), truth) < 0.05
+    assert smcc_per_object(det.belief(), truth) < 0.05
+    assert smcc_per_object(tidy, truth) > 1.0  # not updating would be far off
+    assert coverage(prob.belief(), truth, match="class") >= 0.75
+    mean, std = expected_smcc(prob.belief(), truth, n_samples=50, rng=np.random.default_rng(0))
+    assert 0.0 < mean < 0.3 and std >= 0.0
+
+
+def test_trajectory_modes(flat):
+    tidy, _ = _beliefs()
+    out = {}
+    for mode in ("astar", "none", "ground_truth"):
+        inf = HumanBeliefInference(_robot(), flat, HumanInferenceParams(trajectory_mode=mode, visibility=PARAMS.visibility))
+        inf.initialize(tidy)
+        walk = _walk()[::5]  # sightings at x = 1.5, 4.0, 6.5 m
+        prev_t = None
+        for s in walk:
+            poses = None
+            if mode == "ground_truth":
+                ts = np.linspace(prev_t if prev_t is not None else s.t - 0.25, s.t, 6)[1:]
+                xs = 1.5 + ts  # 1 m/s along y = 2
+                poses = trajectory_from_poses(ts, np.column_stack([xs, np.full(5, 2.0), np.full(5, 1.6)]),
+                                              np.zeros(5), t_start=prev_t)
+            inf.on_sighting(s, poses)
+            prev_t = s.t
+        out[mode] = inf.p_seen()
+        assert inf.last_trajectory.mode == mode
+    # with the path between sightings, the person has more chances to see than at three poses only
+    assert out["astar"]["mug_0"] >= out["none"]["mug_0"] - 1e-9
+    assert out["ground_truth"]["book_0"] > 0.5
+
+
+def test_ground_truth_mode_without_poses_is_skipped_and_counted(flat):
+    tidy, _ = _beliefs()
+    inf = HumanBeliefInference(_robot(), flat, HumanInferenceParams(trajectory_mode="ground_truth"))
+    inf.initialize(tidy)
+    inf.on_sighting(sighting(0.0, (1.5, 2.0)))
+    assert inf.stats["skipped_no_poses"] == 1
+
+
+def test_late_discovered_move_replays_the_stored_path(flat):
+    """The robot reports a relocation after the person walked past the new place: p_seen is recomputed."""
+    tidy, now = _beliefs()
+    from tmm_prob.estimators.factor_graph import FactorGraphParams
+
+    robot = FactorGraphEstimator(FactorGraphParams(min_moved_probability=0.5))  # relocates on one detection
+    # the robot still believes the mug is tidy: nobody knows it moved yet
+    stale = BeliefState([ObjectBelief("mug_0", "mug", OBJECTS["mug_0"][1], np.eye(3) * 0.03**2)] +
+                        [o for o in now.objects() if o.id != "mug_0"], t=0.0)
+    robot.initialize(stale)
+    inf = HumanBeliefInference(robot, flat, PARAMS)
+    inf.initialize(tidy)
+    for s in _walk()[:9]:
+        inf.on_sighting(s)
+    assert inf.p_seen()["mug_0"] < 0.5  # the tidy place (1, 3.6) was behind the person
+    # the robot now finds the mug at (6, 3): a relocation; the person walked past that place already
+    from tmm_prob.observation import Observation
+
+    result = robot.update([Observation("mug", np.array(OBJECTS["mug_0"][2]), np.eye(3) * 0.02**2)], t=4.2)
+    assert result.relocated == ["mug_0"]
+    inf.observe_robot(result)
+    inf.on_sighting(_walk()[9])
+    assert inf.stats["moves_detected"] >= 1 and inf.stats["retroactive_p_seen"] >= 1
+    assert inf.p_seen()["mug_0"] > 0.5
+    # a mug slot of the person's belief now holds the new place as its heavier component
+    b = inf.belief()
+    holders = [o for o in b.objects() if o.cls == "mug" and np.linalg.norm(o.mean - OBJECTS["mug_0"][2]) < 0.05]
+    assert len(holders) == 1 and len(holders[0].components) == 2
+
+
+def test_observe_robot_marks_a_move(flat):
+    tidy, now = _beliefs()
+    inf = HumanBeliefInference(_robot(), flat, PARAMS)
+    inf.initialize(now)  # the person knows the current state: nothing moved
+    assert inf.stats["initially_moved"] == 0
+    inf.observe_robot(UpdateResult(t=0.1, relocated=["mug_1"]))
+    inf.on_sighting(sighting(0.2, (1.5, 2.0), yaw=np.pi))
+    assert inf.stats["moves_detected"] == 1
+    assert len(inf.belief()["mug_1"].components) == 2
+
+
+def test_bad_sightings_are_repaired_or_skipped_and_counted(flat):
+    tidy, _ = _beliefs()
+    inf = HumanBeliefInference(_robot(), flat, PARAMS)
+    inf.initialize(tidy)
+    assert inf.on_sighting(sighting(0.0, (4.0, 0.8))) == "initialised"  # inside the wall at x = 4 m
+    assert inf.track.stats["snapped_position"] == 1
+    bad = sighting(0.5, (3.0, 2.0))
+    bad.gaze = np.array([np.nan, np.nan, 0.0])
+    assert inf.on_sighting(bad) == "accepted"
+    assert inf.track.stats["repaired_gaze"] == 1
+    assert inf.on_sighting(sighting(0.2, (3.5, 2.0))) == "skipped"  # older than the last
+    assert inf.track.stats["skipped_out_of_order"] == 1
+    assert inf.on_sighting(sighting(1.0, (40.0, 2.0))) == "skipped"  # far off the map
+    assert inf.track.stats["skipped_off_map"] == 1
+    assert inf.stats["sighting_skipped"] == 2
+    assert np.all(np.isfinite(inf.belief().positions()))
+
+
+def test_validation(flat):
+    with pytest.raises(ValidationError, match="trajectory_mode"):
+        HumanInferenceParams(trajectory_mode="teleport")
+    with pytest.raises(ValidationError, match="w_min"):
+        HumanInferenceParams(w_min=0.0)
+    with pytest.raises(InputTypeError, match="grid"):
+        HumanBeliefInference(_robot(), "grid")
+    with pytest.raises(InputTypeError, match="robot_estimator"):
+        HumanBeliefInference(object(), flat)
+    inf = HumanBeliefInference(_robot(), flat)
+    with pytest.raises(NotInitializedError):
+        inf.belief()
+    with pytest.raises(ValidationError, match="person_initial lacks"):
+        inf.initialize(BeliefState([ObjectBelief("mug_0", "mug", np.zeros(3))]))
+    inf.initialize(_beliefs()[0])
+    with pytest.raises(InputTypeError, match="result"):
+        inf.observe_robot("relocated")

@@ -1,0 +1,589 @@
+"""What the robot believes the person believes: β̂_human from sightings, paths, visibility and β_robot.
+
+The pipeline (DESIGN section 5), run on every sighting of the person:
+
+1. the sighting is screened and fused into a :class:`~tmm_prob.human.tracking.PersonTrack`
+   (bad input is repaired, snapped or skipped and counted, never raised);
+2. the person's path since the previous accepted sighting is inferred
+   (``trajectory_mode``): ``"astar"`` — the optimal grid path between the two
+   filtered positions, time-parameterised (:mod:`~tmm_prob.human.trajectory`);
+   ``"ground_truth"`` — the poses the caller passes (the ablation's upper bound);
+   ``"none"`` — only the sighting pose;
+3. graded visibility weights ``w[sample, object]`` of every object of
+   ``β_robot`` (:mod:`~tmm_prob.human.visibility`), corrected for the time
+   each sample stands for: ``w_eff = 1 - (1 - w) ** (dwell / glance_s)`` (a
+   sample of ``glance_s`` seconds is one chance to notice the object);
+4. per object the probability that the person noticed it in the interval,
+   ``q = 1 - Π_samples (1 - w_eff)``, and since it last moved,
+   ``p_seen = 1 - Π_intervals (1 - q)``;
+5. a :class:`~tmm_prob.estimators.factor_graph.FactorGraphEstimator` — the same
+   class as the robot's — is fed world-frame pseudo-observations: every object
+   with ``q >= w_min`` at its ``β_robot`` mean with covariance
+   ``Σ_robot + Σ_perception / q`` (``Σ_perception = perception_sigma_m² I``).
+   A pseudo-observation comes from one known object, so the human estimator
+   associates by object (each object is its own association class): it only
+   decides match (fuse) or relocation (the person saw the object somewhere new).
+
+Moves.  An object has moved when the robot estimator says so
+(:meth:`HumanBeliefInference.observe_robot` with its ``UpdateResult.relocated``),
+when its ``β_robot`` mean jumps farther than ``moved_threshold_m``, or — at
+:meth:`~HumanBeliefInference.initialize` — when ``β_robot`` and the person's
+initial belief disagree by more than that (ParentsAreOut: the objects were
+shuffled while the person was away).  A move resets ``p_seen``; because the
+robot may discover a move after the person walked past it (the robot trails
+the person), ``p_seen`` is then recomputed from the stored trajectory samples
+since the robot last saw the object at its old place.
+
+The person's belief of a moved object is a mixture: the old place (what the
+person believed before the move) with weight ``1 - p_seen`` and the new place
+(the factor graph's estimate once it has taken the new place, else ``β_robot``)
+with weight ``p_seen``; both carry the person's own view uncertainty.  The
+point estimate (``ObjectBelief.mean``) is the heavier component — never an
+average of two places; :func:`tmm_prob.metrics.expected_smcc` and
+:func:`tmm_prob.metrics.coverage` use the whole mixture.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..belief import BeliefState, GaussianComponent, ObjectBelief
+from ..errors import InputTypeError, NotInitializedError, ValidationError
+from ..estimators.base import EstimatorStats, UpdateResult
+from ..observation import Observation, PersonSighting, SensorView
+from ..validation import check_positive, check_probability
+from ..world.occupancy import OccupancyGrid
+from .tracking import PersonTrack, TrackParams
+from .trajectory import (
+    PathPlanner,
+    Trajectory,
+    TrajectoryParams,
+    trajectory_at_sighting,
+    trajectory_between,
+)
+from .visibility import VisibilityModel, VisibilityParams
+
+__all__ = ["TRAJECTORY_MODES", "HumanInferenceParams", "HumanBeliefInference", "SightingPipeline",
+           "human_factor_graph_params"]
+
+log = logging.getLogger(__name__)
+
+#: Ways to infer the person's poses between sightings (the ablation).
+TRAJECTORY_MODES = ("astar", "ground_truth", "none")
+
+
+@dataclass(frozen=True)
+class HumanInferenceParams:
+    """Parameters of the human-belief inference.
+
+    Attributes
+    ----------
+    trajectory_mode : {"astar", "ground_truth", "none"}
+        How poses between sightings are obtained (see the module docstring).
+    track : TrackParams
+    trajectory : TrajectoryParams
+    visibility : VisibilityParams
+    w_min : float
+        Smallest interval weight ``q`` that yields a pseudo-observation.
+    perception_sigma_m : float
+        1-sigma of the person's own view of an object's location, metres: ``Σ_perception``.
+    glance_s : float
+        Seconds one visibility weight stands for (see ``w_eff``).
+    moved_threshold_m : float
+        A ``β_robot`` mean that moves farther than this (or a person's initial
+        belief that far from ``β_robot``) counts as a move, metres.
+    max_history_samples : int
+        Trajectory samples kept for recomputing ``p_seen`` after a late-discovered move.
+    initial_sigma_m : float
+        1-sigma given to the person's initial belief of objects without a covariance, metres.
+    head_sigma_rad : float
+        Spread of where the eyes point about the measured (torso) gaze and the path heading, radians:
+        added in quadrature to every pose's heading uncertainty (people look around).
+    """
+
+    trajectory_mode: str = "astar"
+    track: TrackParams = field(default_factory=TrackParams)
+    trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
+    visibility: VisibilityParams = field(default_factory=VisibilityParams)
+    w_min: float = 0.05
+    perception_sigma_m: float = 0.06
+    glance_s: float = 0.5
+    moved_threshold_m: float = 0.3
+    max_history_samples: int = 20000
+    initial_sigma_m: float = 0.05
+    head_sigma_rad: float = 0.35
+
+    def __post_init__(self) -> None:
+        if self.trajectory_mode not in TRAJECTORY_MODES:
+            raise ValidationError(f"trajectory_mode must be one of {TRAJECTORY_MODES}, got {self.trajectory_mode!r}")
+        for name, typ in (("track", TrackParams), ("trajectory", TrajectoryParams), ("visibility", VisibilityParams)):
+            if not isinstance(getattr(self, name), typ):
+                raise InputTypeError(f"{name} must be {typ.__name__}, got {type(getattr(self, name)).__name__}")
+        p = check_probability(self.w_min, "w_min")
+        if p == 0.0:
+            raise ValidationError(f"w_min must be in (0, 1], got {self.w_min!r}")
+        for name in ("perception_sigma_m", "glance_s", "moved_threshold_m", "initial_sigma_m"):
+            check_positive(getattr(self, name), name)
+        check_positive(self.head_sigma_rad, "head_sigma_rad", allow_zero=True)
+        v = self.max_history_samples
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValidationError(f"max_history_samples must be an integer >= 1, got {v!r}")
+
+
+def human_factor_graph_params(initial_sigma_m: float = 0.05) -> Any:
+    """The :class:`~tmm_prob.estimators.factor_graph.FactorGraphParams` of the human estimator.
+
+    World pseudo-observations measure the object directly (no observation
+    bias); a pseudo-observation far from the person's belief of its class is a
+    relocation the person saw, not a false positive (relocation made cheap,
+    false positives made rare).
+    """
+    from ..estimators.factor_graph import FactorGraphParams
+
+    return FactorGraphParams(
+        initial_sigma_m=initial_sigma_m,
+        observation_bias_sigma_m=0.0,
+        min_moved_probability=0.5,
+        false_positive_density_per_m3=1e-8,
+        relocation_sigma_m=1.0,
+    )
+
+
+class SightingPipeline:
+    """What both human-belief pipelines share: the track, the paths, the visibility model and the move bookkeeping.
+
+    Parameters
+    ----------
+    robot_estimator : Estimator
+        The robot's estimator (``belief()`` is read on every sighting; it is never updated here
+        unless :meth:`update_robot` is called).
+    grid : OccupancyGrid
+        The map for walking (walls and furniture, not inflated).
+    params : HumanInferenceParams, optional
+    sight_grid : OccupancyGrid, optional
+        Cells that block sight (default: ``grid``).  Low furniture blocks walking, not sight:
+        pass a walls-and-tall-furniture grid where one exists.
+    class_range_m : mapping of str to float, optional
+        Per-class visibility range (small objects are noticed only up close), metres;
+        classes not in it use ``params.visibility.range_m``.
+    """
+
+    def __init__(
+        self,
+        robot_estimator: Any,
+        grid: OccupancyGrid,
+        params: HumanInferenceParams | None = None,
+        sight_grid: OccupancyGrid | None = None,
+        class_range_m: Mapping[str, float] | None = None,
+    ) -> None:
+        if not hasattr(robot_estimator, "belief"):
+            raise InputTypeError(f"robot_estimator must have a belief() method, got {type(robot_estimator).__name__}")
+        if not isinstance(grid, OccupancyGrid):
+            raise InputTypeError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
+        if sight_grid is not None and not isinstance(sight_grid, OccupancyGrid):
+            raise InputTypeError(f"sight_grid must be an OccupancyGrid, got {type(sight_grid).__name__}")
+        if params is not None and not isinstance(params, HumanInferenceParams):
+            raise InputTypeError(f"params must be HumanInferenceParams, got {type(params).__name__}")
+        self.robot = robot_estimator
+        self.grid = grid
+        self.params = params or HumanInferenceParams()
+        tp = self.params.trajectory
+        self.planner = PathPlanner(grid, tp.body_radius_m, tp.search_cell_m)
+        self.visibility = VisibilityModel(sight_grid or grid, self.params.visibility)
+        self.track = PersonTrack(self.params.track, grid)
+        self.class_range_m = {} if class_range_m is None else {str(k): check_positive(v, f"class_range_m[{k!r}]")
+                                                               for k, v in class_range_m.items()}
+        self.stats = EstimatorStats()
+        self.last_trajectory: Trajectory | None = None
+        self._initialized = False
+
+    # ------------------------------------------------------------------ set-up
+    def initialize(self, person_initial: BeliefState) -> None:
+        """Set the person's initial belief; objects where ``β_robot`` disagrees count as moved, unseen."""
+        if not isinstance(person_initial, BeliefState):
+            raise InputTypeError(f"person_initial must be a BeliefState, got {type(person_initial).__name__}")
+        robot = self.robot.belief()
+        missing = set(robot.ids) - set(person_initial.ids)
+        if missing:
+            raise ValidationError(f"person_initial lacks objects of β_robot: {sorted(missing)[:5]}")
+        self.ids = robot.ids
+        self.cls = robot.class_labels()
+        n = len(self.ids)
+        self._ref = robot.positions().copy()  # β_robot mean at the last move of each object
+        self._moved = np.zeros(n, dtype=bool)
+        self._move_t = np.full(n, -np.inf)
+        self._log_unseen = np.zeros(n)  # log Π (1 - w) since the last move (or since the start)
+        self._robot_last_seen = np.array([np.nan if robot[i].last_seen is None else robot[i].last_seen
+                                          for i in self.ids])
+        person = person_initial
+        sig = self.params.initial_sigma_m
+        self._old_mean = person.positions(self.ids).copy()
+        self._old_cov = np.array([person[i].cov if person[i].cov is not None else np.eye(3) * sig**2
+                                  for i in self.ids])
+        d = np.linalg.norm(self._old_mean - self._ref, axis=1)
+        self._moved[:] = d > self.params.moved_threshold_m
+        self._move_t[self._moved] = person_initial.t if person_initial.t is not None else -np.inf
+        self._range = np.array([self.class_range_m.get(c, self.params.visibility.range_m) for c in self.cls])
+        self._hist: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._hist_n = 0
+        self._pending_relocations: set[str] = set()
+        self._prev = None
+        self._prev_state = None
+        self.stats = EstimatorStats()
+        self.stats["initially_moved"] = int(self._moved.sum())
+        self._initialized = True
+        self._on_initialize(person_initial)
+
+    def _on_initialize(self, person_initial: BeliefState) -> None:
+        """Hook for the subclasses."""
+
+    def _require(self) -> None:
+        if not self._initialized:
+            raise NotInitializedError(f"{type(self).__name__}: call initialize(person_initial) before using it")
+
+    # ------------------------------------------------------------------ robot side
+    def observe_robot(self, result: UpdateResult) -> None:
+        """Note the objects the robot estimator judged relocated in one of its updates."""
+        self._require()
+        if not isinstance(result, UpdateResult):
+            raise InputTypeError(f"result must be an UpdateResult, got {type(result).__name__}")
+        self._pending_relocations.update(result.relocated)
+
+    def update_robot(self, observations: Sequence[Observation], t: float, sensor: SensorView | None = None
+                     ) -> UpdateResult:
+        """Update the robot estimator with one frame and note its relocations."""
+        result = self.robot.update(observations, t, sensor)
+        self.observe_robot(result)
+        return result
+
+    def _robot_snapshot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """β_robot means (M, 3), covariances (M, 3, 3; zero where none) and the missing mask."""
+        robot = self.robot.belief()
+        pos = robot.positions(self.ids)
+        cov = np.nan_to_num(robot.covariances(self.ids), nan=0.0)
+        missing = np.array([robot[i].status == "missing" for i in self.ids])
+        last = np.array([np.nan if robot[i].last_seen is None else robot[i].last_seen for i in self.ids])
+        self._robot_last_seen_now = last
+        return pos, cov, missing
+
+    def _detect_moves(self, pos: np.ndarray, t: float) -> np.ndarray:
+        """Indices of objects that moved since the last check (robot relocations or a jump of the mean)."""
+        jump = np.linalg.norm(pos - self._ref, axis=1) > self.params.moved_threshold_m
+        index = {oid: k for k, oid in enumerate(self.ids)}
+        for oid in self._pending_relocations:
+            if oid in index:
+                jump[index[oid]] = True
+        self._pending_relocations.clear()
+        moved = np.flatnonzero(jump)
+        if len(moved):
+            self.stats["moves_detected"] += len(moved)
+        return moved
+
+    # ------------------------------------------------------------------ person side
+    def on_sighting(self, sighting: PersonSighting, poses: Trajectory | None = None) -> str:
+        """Process one sighting; never raises on bad data.
+
+        Parameters
+        ----------
+        sighting : PersonSighting
+        poses : Trajectory, optional
+            Required in the ``ground_truth`` mode: the person's poses since the previous sighting.
+
+        Returns
+        -------
+        str
+            The track's verdict (``"initialised"``, ``"accepted"``, ``"reset"``, ``"gated"``, ``"skipped"``).
+        """
+        self._require()
+        verdict = self.track.update(sighting)
+        self.stats[f"sighting_{verdict}"] += 1
+        if verdict in ("gated", "skipped"):
+            return verdict
+        s = self.track.last_sighting
+        state = self.track.state()
+        mode = self.params.trajectory_mode
+        if mode == "ground_truth" and poses is None:
+            self.stats["skipped_no_poses"] += 1
+            log.warning("ground_truth mode: sighting at t=%.3f came without poses; skipped", s.t)
+            traj = None
+        elif mode == "ground_truth":
+            if not isinstance(poses, Trajectory):
+                raise InputTypeError(f"poses must be a Trajectory, got {type(poses).__name__}")
+            traj = poses
+        elif self._prev is None or verdict == "reset" or mode == "none":
+            dwell = self.params.trajectory.sample_dt_s
+            traj = trajectory_at_sighting(s, dwell, self.params.trajectory)
+        else:
+            start = PersonSighting(self._prev.t, np.r_[self._prev_state.position, self._prev.position[2]],
+                                   self._prev.position_cov, self._prev.gaze, self._prev.gaze_sigma_rad, None,
+                                   self._prev.head_position)
+            end = PersonSighting(s.t, np.r_[state.position, s.position[2]], s.position_cov, s.gaze,
+                                 s.gaze_sigma_rad, None, s.head_position)
+            path = self.planner.plan(start.position, end.position)
+            if not path.reachable:
+                self.stats["path_unreachable"] += 1
+            traj = trajectory_between(path, start, end, self.params.trajectory)
+        self._prev, self._prev_state = s, state
+        pos, cov, missing = self._robot_snapshot()
+        moved = self._detect_moves(pos, s.t)
+        if traj is not None and len(traj):
+            self.last_trajectory = traj
+            self._process(traj, pos, cov, missing, moved, s.t)
+        elif len(moved):
+            self._process(None, pos, cov, missing, moved, s.t)
+        return verdict
+
+    def _weights(self, traj: Trajectory, pos: np.ndarray, missing: np.ndarray, which: np.ndarray | None = None
+                 ) -> np.ndarray:
+        """Dwell-corrected graded weights (N, M) of the objects ``which`` (all by default); 0 where missing."""
+        sigma = np.hypot(traj.heading_sigma, self.params.head_sigma_rad)
+        ranges = self._range if which is None else self._range[which]
+        w = self.visibility.weights(traj.eyes, traj.headings, pos, sigma, object_range_m=ranges)
+        expo = np.maximum(traj.dwell_s, 0.0) / self.params.glance_s
+        w = 1.0 - np.power(1.0 - np.clip(w, 0.0, 1.0 - 1e-12), expo[:, None])
+        w[:, missing] = 0.0
+        return w
+
+    def _remember(self, traj: Trajectory) -> None:
+        self._hist.append((traj.times, traj.eyes, traj.headings, traj.heading_sigma, traj.dwell_s))
+        self._hist_n += len(traj)
+        while self._hist_n > self.params.max_history_samples and len(self._hist) > 1:
+            self._hist_n -= len(self._hist.pop(0)[0])
+
+    def _history_since(self, t: float) -> Trajectory | None:
+        parts = [h for h in self._hist if h[0][-1] > t]
+        if not parts:
+            return None
+        times, eyes, heads, sig, dwell = (np.concatenate([p[i] for p in parts]) for i in range(5))
+        keep = times > t
+        if not keep.any():
+            return None
+        return Trajectory(times[keep], eyes[keep], heads[keep], sig[keep], dwell[keep], True, "history")
+
+    def _process(self, traj, pos, cov, missing, moved, t) -> None:
+        raise NotImplementedError
+
+
+class HumanBeliefInference(SightingPipeline):
+    """The probabilistic human-belief inference (see the module docstring).
+
+    Parameters
+    ----------
+    robot_estimator : Estimator
+        The robot's estimator (a FactorGraphEstimator gives ``Σ_robot``; one without covariances
+        contributes none).
+    grid : OccupancyGrid
+    params : HumanInferenceParams, optional
+    sight_grid, class_range_m
+        See :class:`SightingPipeline`.
+    fg_params : FactorGraphParams, optional
+        Of the human estimator (default :func:`human_factor_graph_params`).
+
+    Attributes
+    ----------
+    estimator : FactorGraphEstimator
+        The human estimator (the same class as the robot's).
+    stats : EstimatorStats
+        ``sighting_*`` verdicts, ``pseudo_observations``, ``moves_detected``,
+        ``retroactive_p_seen``, ``path_unreachable``, ``skipped_no_poses``;
+        the track's and the planner's counters are in ``track.stats`` and ``planner.stats``.
+
+    Examples
+    --------
+    >>> from tmm_prob.estimators import FactorGraphEstimator  # doctest: +SKIP
+    >>> inf = HumanBeliefInference(robot_est, grid)  # doctest: +SKIP
+    >>> inf.initialize(person_initial_belief)  # doctest: +SKIP
+    >>> for frame in frames:  # doctest: +SKIP
+    ...     obs, sightings = perception.perceive(frame)
+    ...     inf.update_robot(obs, frame.t, frame.sensor_view())
+    ...     for s in sightings:
+    ...         inf.on_sighting(s)
+    >>> beta_hat_human = inf.belief()  # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        robot_estimator: Any,
+        grid: OccupancyGrid,
+        params: HumanInferenceParams | None = None,
+        sight_grid: OccupancyGrid | None = None,
+        class_range_m: Mapping[str, float] | None = None,
+        fg_params: Any = None,
+    ) -> None:
+        super().__init__(robot_estimator, grid, params, sight_grid, class_range_m)
+        self._fg_params = fg_params
+
+    def _on_initialize(self, person_initial: BeliefState) -> None:
+        from ..estimators.factor_graph import FactorGraphEstimator
+
+        params = self._fg_params or human_factor_graph_params(self.params.initial_sigma_m)
+        self.estimator = FactorGraphEstimator(params)
+        # A pseudo-observation is generated from one object of β_robot, so its identity is known: each
+        # object is its own association class in the human estimator (class = id), which leaves the
+        # estimator only the match / relocation decision.  Per-class association would let the
+        # pseudo-observation of one mug relocate another mug of the person's belief.
+        objs = [ObjectBelief(oid, oid, self._old_mean[k], self._old_cov[k]) for k, oid in enumerate(self.ids)]
+        self.estimator.initialize(BeliefState(objs, t=person_initial.t))
+        # the most probable belief *set* per class: the person's own update (Algorithm 1: a seen object
+        # takes the nearest believed place of its class) applied to the objects more likely seen than not
+        from ..estimators.deterministic import DeterministicEstimator
+
+        self._mode = DeterministicEstimator()
+        self._mode.initialize(BeliefState([ObjectBelief(oid, c, self._old_mean[k]) for k, (oid, c) in
+                                           enumerate(zip(self.ids, self.cls))], t=person_initial.t))
+        n = len(self.ids)
+        self._source = np.full(n, -1)  # slot k of the person's belief holds the new place of object _source[k]
+        self._slot_prev_mean = self._old_mean.copy()  # ... and held _slot_prev_* before that
+        self._slot_prev_cov = self._old_cov.copy()
+        self._t = person_initial.t
+
+    def _process(self, traj, pos, cov, missing, moved, t) -> None:
+        p = self.params
+        if len(moved):
+            # the person's belief before the move: the current most probable place
+            current = self._current_modes()
+            self._old_mean[moved] = current[0][moved]
+            self._old_cov[moved] = current[1][moved]
+            self._moved[moved] = True
+            self._move_t[moved] = t
+            self._ref[moved] = pos[moved]
+            self._log_unseen[moved] = 0.0
+            # the robot may have discovered the move late: replay the samples since it last saw the object
+            for k in moved:
+                since = self._robot_last_seen[k]
+                hist = self._history_since(-np.inf if np.isnan(since) else float(since))
+                if hist is not None:
+                    w = self._weights(hist, pos[k : k + 1], missing[k : k + 1], np.array([k]))[:, 0]
+                    self._log_unseen[k] = float(np.log1p(-np.clip(w, 0.0, 1.0 - 1e-12)).sum())
+                    self.stats["retroactive_p_seen"] += 1
+        self._robot_last_seen = np.where(np.isnan(self._robot_last_seen_now), self._robot_last_seen,
+                                         self._robot_last_seen_now)
+        obs: list[Observation] = []
+        if traj is not None:
+            w = self._weights(traj, pos, missing)
+            log_unseen_interval = np.log1p(-np.clip(w, 0.0, 1.0 - 1e-12)).sum(axis=0)
+            self._log_unseen += log_unseen_interval
+            q = -np.expm1(log_unseen_interval)
+            self._remember(traj)
+            sp2 = p.perception_sigma_m**2
+            for k in np.flatnonzero((q >= p.w_min) & ~missing):
+                obs.append(Observation(self.ids[k], pos[k].copy(), cov[k] + np.eye(3) * sp2 / q[k], float(q[k]), t))
+        if obs or len(moved):
+            self.estimator.update(obs, t)
+            self.stats["pseudo_observations"] += len(obs)
+        if traj is not None:
+            likely = np.flatnonzero((q >= p.w_min) & (-np.expm1(self._log_unseen) > 0.5) & ~missing)
+            before = self._mode.belief().positions(self.ids)
+            res = self._mode.update([Observation(self.cls[k], pos[k].copy(), np.eye(3) * sp2, 1.0, t)
+                                     for k in likely], t)
+            index = {oid: k for k, oid in enumerate(self.ids)}
+            for j, (slot_id, kind) in zip(likely, res.assignments):
+                if kind != "match":
+                    continue
+                k = index[slot_id]
+                if self._source[k] != j:
+                    if np.linalg.norm(before[k] - pos[j]) > p.moved_threshold_m:
+                        self._slot_prev_mean[k] = before[k]
+                        self._slot_prev_cov[k] = self._slot_cov(k)
+                    self._source[k] = j
+        self._t = t
+
+    def _slot_cov(self, k: int) -> np.ndarray:
+        """Covariance of what slot ``k`` holds now (its source's new place, or its previous place)."""
+        j = self._source[k]
+        if j < 0:
+            return self._slot_prev_cov[k]
+        return self._new_place(j)[1]
+
+    def _new_place(self, j: int, fg: BeliefState | None = None, robot: BeliefState | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Where the person would believe object ``j`` after seeing it: the human estimator's estimate
+        once it has taken the new place, else ``β_robot``; plus the person's own view uncertainty."""
+        fg = fg or self.estimator.belief()
+        robot = robot or self.robot.belief()
+        sp2 = self.params.perception_sigma_m**2
+        oid = self.ids[j]
+        f, r = fg[oid], robot[oid]
+        r_cov = r.cov if r.cov is not None else np.zeros((3, 3))
+        d = f.mean - r.mean
+        S = f.cov + r_cov + np.eye(3) * sp2
+        if f.n_obs > 0 and float(d @ np.linalg.solve(S, d)) <= 9.0:  # chi2(3) ~ 97 %
+            return f.mean.copy(), f.cov + np.eye(3) * sp2
+        return r.mean.copy(), r_cov + np.eye(3) * sp2
+
+    def _current_modes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per physical object: where the person believes it (the human estimator's estimate)."""
+        fg = self.estimator.belief()
+        sp2 = self.params.perception_sigma_m**2
+        return fg.positions(self.ids), fg.covariances(self.ids) + np.eye(3)[None] * sp2
+
+    def p_seen(self) -> dict[str, float]:
+        """Per object: probability that the person has seen it since it last moved (since the start if it never did)."""
+        self._require()
+        ps = np.clip(-np.expm1(self._log_unseen), 0.0, 1.0) + 0.0  # + 0.0: no negative zero
+        return {oid: float(ps[k]) for k, oid in enumerate(self.ids)}
+
+    def point_belief(self) -> BeliefState:
+        """The point estimate used for SMCC: the most probable place of every belief slot (no covariances)."""
+        b = self.belief()
+        return BeliefState((ObjectBelief(o.id, o.cls, o.mean, None, o.status, o.last_seen, o.n_obs, o.p_seen)
+                            for o in b.objects()), t=b.t)
+
+    def belief(self) -> BeliefState:
+        """β̂_human: the person's belief slots, each a Gaussian or a two-place mixture.
+
+        Objects of one class are interchangeable to the person: when they see an object of a class,
+        it takes the *nearest* place they believed for that class (their update rule, Algorithm 1),
+        not necessarily its own.  So the belief is kept per *slot* (the ids of the person's initial
+        belief): the most probable belief set is the person's update applied to the objects more
+        likely seen than not (``p_seen > 0.5``) while they were probably in view.  A slot that took
+        object ``j``'s new place is the mixture (new place: ``p_seen_j``; the slot's previous place:
+        ``1 - p_seen_j``).  An object ``j`` that moved and was possibly but not probably seen
+        (``0 < p_seen_j <= 0.5``) adds its new place with ``p_seen_j`` to the slot of its class
+        nearest to that place.  ``mean``/``cov`` are the heavier component — never an average of
+        two places; ``components`` the whole mixture; ``p_seen`` that of the object with the slot's id
+        (:meth:`p_seen` is per physical object).
+        """
+        self._require()
+        mode = self._mode.belief()
+        fg = self.estimator.belief()
+        robot = self.robot.belief()
+        ps = np.clip(-np.expm1(self._log_unseen), 0.0, 1.0) + 0.0
+        n = len(self.ids)
+        comps: list[list[GaussianComponent]] = []
+        for k in range(n):
+            j = self._source[k]
+            if j >= 0 and self._moved[j] and not np.allclose(self._slot_prev_mean[k], mode[self.ids[k]].mean):
+                m, c = self._new_place(j, fg, robot)
+                comps.append([GaussianComponent(1.0 - ps[j], self._slot_prev_mean[k], self._slot_prev_cov[k]),
+                              GaussianComponent(ps[j], m, c)])
+            elif j >= 0:
+                m, c = self._new_place(j, fg, robot)
+                comps.append([GaussianComponent(1.0, mode[self.ids[k]].mean, c)])
+            else:
+                comps.append([GaussianComponent(1.0, self._slot_prev_mean[k], self._slot_prev_cov[k])])
+        # possibly-seen moved objects: an alternative for the nearest single-component slot of their class
+        sources = set(int(j) for j in self._source if j >= 0)
+        cand = [j for j in np.argsort(-ps) if self._moved[j] and 0.0 < ps[j] <= 0.5 and j not in sources]
+        for j in cand:
+            m, c = self._new_place(j, fg, robot)
+            slots = [k for k in range(n) if self.cls[k] == self.cls[j] and len(comps[k]) == 1]
+            if not slots:
+                continue
+            k = min(slots, key=lambda s: float(np.linalg.norm(comps[s][0].mean - m)))
+            base = comps[k][0]
+            comps[k] = [GaussianComponent(1.0 - ps[j], base.mean, base.cov), GaussianComponent(ps[j], m, c)]
+        objs = []
+        for k, oid in enumerate(self.ids):
+            cs = comps[k]
+            top = max(cs, key=lambda c: c.weight)
+            f = fg[oid]
+            objs.append(ObjectBelief(oid, self.cls[k], top.mean, top.cov, "tracked", f.last_seen, f.n_obs,
+                                     float(ps[k]), tuple(cs) if len(cs) > 1 else ()))
+        return BeliefState(objs, t=self._t)
