@@ -12,7 +12,15 @@ Public API::
 Heavy dependencies (open3d, scikit-image) are imported only when rendering or planning.
 """
 
-from .episode import EPISODE_FORMAT_VERSION, Episode, EpisodeStep, RelocationEvent, load_episode, save_episode
+from .episode import (
+    EPISODE_FORMAT_VERSION,
+    Episode,
+    EpisodeStep,
+    EpisodeWriter,
+    RelocationEvent,
+    load_episode,
+    save_episode,
+)
 from .household import (
     HOUSEHOLD_SCHEMA_VERSION,
     Furniture,
@@ -35,6 +43,7 @@ __all__ = [
     "Episode",
     "EpisodeStep",
     "EpisodeStream",
+    "EpisodeWriter",
     "RelocationEvent",
     "load_episode",
     "save_episode",

@@ -36,7 +36,15 @@ from .agents import RobotPose
 from .household import Household, parse_household
 from .person import PersonPose
 
-__all__ = ["EPISODE_FORMAT_VERSION", "RelocationEvent", "EpisodeStep", "Episode", "save_episode", "load_episode"]
+__all__ = [
+    "EPISODE_FORMAT_VERSION",
+    "RelocationEvent",
+    "EpisodeStep",
+    "Episode",
+    "EpisodeWriter",
+    "save_episode",
+    "load_episode",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -219,6 +227,95 @@ def _pose_list(T: np.ndarray) -> list[float]:
     return np.round(np.asarray(T, dtype=float), 9).ravel().tolist()
 
 
+def _step_dict(s: EpisodeStep, ids: list[str]) -> dict[str, Any]:
+    rf = s.robot_frame
+    return {
+        "t": s.t,
+        "robot_pose": [s.robot_pose.x, s.robot_pose.y, s.robot_pose.yaw, s.robot_pose.camera_yaw,
+                       s.robot_pose.camera_pitch, s.robot_pose.camera_height_m],
+        "person_pose": [s.person_pose.x, s.person_pose.y, s.person_pose.yaw, s.person_pose.head_yaw,
+                        s.person_pose.head_pitch, s.person_pose.gait_phase, s.person_pose.gait_amplitude],
+        "robot_T_world_cam": _pose_list(s.robot_T_world_cam),
+        "robot_T_world_cam_localised": None if s.robot_T_world_cam_localised is None
+        else _pose_list(s.robot_T_world_cam_localised),
+        "robot_pose_cov": None if rf is None or rf.pose_cov is None else np.asarray(rf.pose_cov).ravel().tolist(),
+        "person_T_world_cam": _pose_list(s.person_T_world_cam),
+        "person_keypoints": np.round(s.person_keypoints, 6).tolist(),
+        "visible_to_person": sorted(s.visible_to_person),
+        "person_visible_to_robot": bool(s.person_visible_to_robot),
+        "n_keypoints_visible": int(s.n_keypoints_visible),
+        "carried": s.carried,
+        "true_state": _belief_arrays(s.true_state, ids),
+        "person_belief": _person_belief_dict(s.person_belief, ids),
+    }
+
+
+class EpisodeWriter:
+    """Write an episode step by step (frames go to disk at once, so nothing large is kept in memory).
+
+    Parameters
+    ----------
+    directory : str or Path
+        Created if needed.
+    object_ids : list of str
+        The order of objects in the per-step arrays.
+    save_frames : bool
+        Write each step's images as ``frames/<agent>_<step>.npz``.
+
+    Call :meth:`add` per step, then :meth:`close` with the header fields.
+    """
+
+    def __init__(self, directory: str | Path, object_ids: list[str], save_frames: bool = False) -> None:
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.ids = list(object_ids)
+        self.save_frames = bool(save_frames)
+        self._steps: list[dict] = []
+        if self.save_frames:
+            (self.directory / "frames").mkdir(exist_ok=True)
+
+    def add(self, step: EpisodeStep) -> None:
+        """Record one step (and write its frames)."""
+        k = len(self._steps)
+        self._steps.append(_step_dict(step, self.ids))
+        if self.save_frames:
+            for name, fr in (("robot", step.robot_frame), ("person", step.person_frame)):
+                if fr is None:
+                    continue
+                arrays = {"depth": fr.depth, "instance": fr.instance}
+                if fr.rgb is not None:
+                    arrays["rgb"] = fr.rgb
+                np.savez_compressed(self.directory / "frames" / f"{name}_{k:06d}.npz", **arrays)
+
+    def close(self, *, config: dict, household: Household, grid: OccupancyGrid, initial_robot_belief: BeliefState,
+              initial_person_belief: BeliefState, tidy_state: BeliefState, events: list[RelocationEvent],
+              instance_labels: dict, stats: Counter | dict) -> Path:
+        """Write the header, the steps and the map; returns the directory."""
+        ids = self.ids
+        header = {
+            "format": _FORMAT,
+            "format_version": EPISODE_FORMAT_VERSION,
+            "config": config,
+            "household": household.data,
+            "objects": {"ids": ids, "classes": tidy_state.class_labels(ids)},
+            "instance_labels": {str(k): list(v) for k, v in instance_labels.items()},
+            "initial_robot_belief": initial_robot_belief.to_dict(),
+            "initial_person_belief": initial_person_belief.to_dict(),
+            "tidy_state": tidy_state.to_dict(),
+            "events": [e.to_dict() for e in events],
+            "stats": dict(stats),
+            "n_steps": len(self._steps),
+            "frames_saved": self.save_frames,
+        }
+        out = self.directory
+        (out / "steps.json").write_text(json.dumps({"format": _FORMAT, "format_version": EPISODE_FORMAT_VERSION,
+                                                    "steps": self._steps}))
+        save_map(grid, out / "map.yaml")
+        # the header last: a directory without it is not (yet) an episode
+        (out / "episode.json").write_text(json.dumps(header))
+        return out
+
+
 def save_episode(episode: Episode, directory: str | Path, save_frames: bool = False) -> Path:
     """Write ``episode`` to ``directory`` (created if needed) in the documented open format.
 
@@ -236,61 +333,15 @@ def save_episode(episode: Episode, directory: str | Path, save_frames: bool = Fa
     """
     if not isinstance(episode, Episode):
         raise InputTypeError(f"episode must be an Episode, got {type(episode).__name__}")
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    ids = episode.object_ids
-    header = {
-        "format": _FORMAT,
-        "format_version": EPISODE_FORMAT_VERSION,
-        "config": episode.config,
-        "household": episode.household.data,
-        "objects": {"ids": ids, "classes": episode.tidy_state.class_labels(ids)},
-        "instance_labels": {str(k): list(v) for k, v in episode.instance_labels.items()},
-        "initial_robot_belief": episode.initial_robot_belief.to_dict(),
-        "initial_person_belief": episode.initial_person_belief.to_dict(),
-        "tidy_state": episode.tidy_state.to_dict(),
-        "events": [e.to_dict() for e in episode.events],
-        "stats": dict(episode.stats),
-        "n_steps": len(episode.steps),
-        "frames_saved": bool(save_frames),
-    }
-    steps = []
-    for k, s in enumerate(episode.steps):
-        rf = s.robot_frame
-        steps.append({
-            "t": s.t,
-            "robot_pose": [s.robot_pose.x, s.robot_pose.y, s.robot_pose.yaw, s.robot_pose.camera_yaw,
-                           s.robot_pose.camera_pitch, s.robot_pose.camera_height_m],
-            "person_pose": [s.person_pose.x, s.person_pose.y, s.person_pose.yaw, s.person_pose.head_yaw,
-                            s.person_pose.head_pitch, s.person_pose.gait_phase, s.person_pose.gait_amplitude],
-            "robot_T_world_cam": _pose_list(s.robot_T_world_cam),
-            "robot_T_world_cam_localised": None if s.robot_T_world_cam_localised is None
-            else _pose_list(s.robot_T_world_cam_localised),
-            "robot_pose_cov": None if rf is None or rf.pose_cov is None else np.asarray(rf.pose_cov).ravel().tolist(),
-            "person_T_world_cam": _pose_list(s.person_T_world_cam),
-            "person_keypoints": np.round(s.person_keypoints, 6).tolist(),
-            "visible_to_person": sorted(s.visible_to_person),
-            "person_visible_to_robot": bool(s.person_visible_to_robot),
-            "n_keypoints_visible": int(s.n_keypoints_visible),
-            "carried": s.carried,
-            "true_state": _belief_arrays(s.true_state, ids),
-            "person_belief": _person_belief_dict(s.person_belief, ids),
-        })
-        if save_frames:
-            fdir = out / "frames"
-            fdir.mkdir(exist_ok=True)
-            for name, fr in (("robot", s.robot_frame), ("person", s.person_frame)):
-                if fr is None:
-                    continue
-                arrays = {"depth": fr.depth, "instance": fr.instance}
-                if fr.rgb is not None:
-                    arrays["rgb"] = fr.rgb
-                np.savez_compressed(fdir / f"{name}_{k:06d}.npz", **arrays)
-    (out / "episode.json").write_text(json.dumps(header))
-    (out / "steps.json").write_text(json.dumps({"format": _FORMAT, "format_version": EPISODE_FORMAT_VERSION,
-                                                "steps": steps}))
-    save_map(episode.grid, out / "map.yaml")
-    return out
+    writer = EpisodeWriter(directory, episode.object_ids, save_frames)
+    for step in episode.steps:
+        writer.add(step)
+    return writer.close(
+        config=episode.config, household=episode.household, grid=episode.grid,
+        initial_robot_belief=episode.initial_robot_belief, initial_person_belief=episode.initial_person_belief,
+        tidy_state=episode.tidy_state, events=episode.events, instance_labels=episode.instance_labels,
+        stats=episode.stats,
+    )
 
 
 def _read_json(path: Path, what: str) -> dict:

@@ -246,7 +246,11 @@ class EpisodeStream:
         return np.array([f.center[0], f.center[1], float(np.mean(heights))])
 
     def _walkthrough_plan(self, start: np.ndarray) -> list:
-        """Visit every room (random order) and stop at 1-2 pieces of furniture in each; dwell fills the duration."""
+        """Visit every room (random order), stopping in front of one piece of furniture in each.
+
+        The dwell times are scaled so that the tour fills the duration (each within
+        ``dwell_s[0]`` and ``3 * dwell_s[1]``); afterwards the person keeps visiting random furniture.
+        """
         hh, rng = self.household, self.rng
         vp = hh.viewpoints
         start_room = hh.room_of(start)
@@ -261,8 +265,7 @@ class EpisodeStream:
                 # no furniture: walk to the room centre
                 stops.append(f"@room:{room}")
                 continue
-            k = int(rng.integers(1, 3)) if len(fur) > 1 else 1
-            stops.extend(fur[i] for i in rng.choice(len(fur), size=k, replace=False))
+            stops.append(fur[int(rng.integers(len(fur)))])
         legs: list = []
         pos = np.asarray(start, dtype=float)
         walk_time = 0.0
@@ -494,7 +497,7 @@ class EpisodeStream:
         """A free spot 0.9-1.5 m from the person's start, behind them if possible, never ahead of them."""
         grid = self._robot_grid
         for off in (0.0, 0.4, -0.4, 0.8, -0.8, 1.2, -1.2):
-            for dist in (1.5, 1.2, 0.9):
+            for dist in (1.5, 1.2, 0.9, 0.7):
                 a = yaw + math.pi + off
                 cand = start + dist * np.array([math.cos(a), math.sin(a)])
                 if not grid.is_blocked(cand)[()] and not grid.segments_blocked(start[None], cand[None])[0]:
