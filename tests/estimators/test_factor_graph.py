@@ -157,8 +157,8 @@ def test_far_detection_of_a_tracked_object_is_a_false_positive_not_a_relocation(
 
 def _front_camera():
     """A camera at the origin looking along world +z (identity OpenCV pose) and a flat depth image at 8 m."""
-    cam = CameraIntrinsics.from_fov(64, 48, 60.0)
-    depth = np.full((48, 64), 8.0)
+    cam = CameraIntrinsics.from_fov(320, 240, 60.0)
+    depth = np.full((240, 320), 8.0)
     return cam, depth
 
 
@@ -322,7 +322,7 @@ def test_calibration_on_synthetic_streams():
         init = BeliefState.from_arrays(ids, classes, pos + rng.normal(0, 0.05, pos.shape),
                                        np.tile(np.eye(3) * 0.05**2, (len(ids), 1, 1)))
         cam = SyntheticCamera(SyntheticSensorParams(bias_sigma_m=0.02), classes, rng, ids)
-        est = FactorGraphEstimator()
+        est = FactorGraphEstimator(FactorGraphParams(observation_bias_sigma_m=0.02))  # the model matches the data
         est.initialize(init)
         _walk(est, cam, pos, 150, rng)
         truth = BeliefState.from_arrays(ids, classes, pos)
@@ -379,3 +379,50 @@ def test_relocation_trials_resolve_the_moved_instance():
            for s in range(50)]
     assert np.mean(fg) >= 0.95, np.mean(fg)
     assert np.mean(det) < 0.7, np.mean(det)
+
+
+def test_reverse_order_is_re_resolved_after_the_fact():
+    """New place seen first (a false positive then), old place seen empty afterwards: the id is re-resolved."""
+    from tmm_prob.estimators.synthetic import relocation_trial
+
+    on = [relocation_trial(FactorGraphEstimator, np.random.default_rng(s), "new_first")["resolved"] for s in range(20)]
+    off = [relocation_trial(lambda: FactorGraphEstimator(FactorGraphParams(retro_min_support=0)),
+                            np.random.default_rng(s), "new_first")["resolved"] for s in range(5)]
+    assert np.mean(on) >= 0.9, np.mean(on)
+    assert not any(off)  # without re-resolution the early detections stay false positives
+
+
+def test_retro_relocation_needs_consistent_support():
+    """A single stray false positive is not enough to move a missing object."""
+    est = small_estimator()
+    est.update([world_obs("mug", [-3.0, 4.0, 1.0])], 0.5)  # one stray detection: a false positive
+    cam, depth = _front_camera()
+    sv = SensorView(cam, np.eye(4), None, depth, 6.0)
+    for k in range(8):
+        r = est.update([], 1.0 + k, sv)
+        assert r.relocated == []
+    assert est.belief()["mug_0"].status == "missing" and est.stats["retro_relocations"] == 0
+    # two consistent ones are
+    est2 = small_estimator()
+    for k in range(2):
+        est2.update([world_obs("mug", [-3.0, 4.0 + 0.005 * k, 1.0])], 0.5 + 0.1 * k)
+    relocated = []
+    for k in range(8):
+        relocated += est2.update([], 1.0 + k, sv).relocated
+    assert relocated == ["mug_0"] and est2.stats["retro_relocations"] == 1
+    b = est2.belief()["mug_0"]
+    assert b.status == "tracked" and np.linalg.norm(b.mean - [-3.0, 4.0025, 1.0]) < 0.01
+
+
+def test_small_or_far_objects_get_no_negative_information():
+    """Expected image area below min_expected_pixels (a never-seen object with the default area, 2 m away)."""
+    cam = CameraIntrinsics.from_fov(64, 48, 60.0)  # f = 55 px: a 0.005 m² object at 2 m covers ~4 px
+    est = small_estimator()
+    sv = SensorView(cam, np.eye(4), None, np.full((48, 64), 8.0), 6.0)
+    for k in range(10):
+        est.update([], float(k), sv)
+    assert est.stats["missed_detections"] == 0 and est.belief()["mug_0"].status == "tracked"
+    est2 = small_estimator(min_expected_pixels=1.0)
+    for k in range(10):
+        est2.update([], float(k), sv)
+    assert est2.belief()["mug_0"].status == "missing"

@@ -58,6 +58,16 @@ Model (DESIGN section 4)
   object's status becomes ``missing`` and its reported covariance is inflated
   by ``missing_sigma_m²`` (isotropic).  A later detection at its old place
   matches it again (with its uninflated marginal); one elsewhere relocates it.
+  An object is only expected to be detected when its predicted image area
+  (learned per object from its detections' pixel counts) is at least
+  ``min_expected_pixels``.
+* **Re-resolution after the fact.**  If the new place was seen *before* the
+  old place was found empty, the detections there were false positives at
+  the time.  Recent false positives are remembered per class
+  (``retro_memory_s``); when an object becomes missing, a cluster of at
+  least ``retro_min_support`` mutually consistent ones outside the gates of
+  the other instances becomes its new segment (unary factors with their
+  world covariances).
 
 Bounded cost: windowed incremental smoothing
 --------------------------------------------
@@ -149,7 +159,8 @@ class FactorGraphParams:
         1-sigma (0.01, 0.02).
     observation_bias_sigma_m : float
         1-sigma of the per-segment offset between the observed centroid and the object's position,
-        metres (0.02); 0 disables it.
+        metres (0.05: the simulator's ground-truth perception places the visible surface's centroid
+        about 6 cm in front of the object's centre, with about 5 cm lateral error); 0 disables it.
     huber_k : float or None
         Huber threshold (in sigmas) of a robust bearing-range noise model; None = Gaussian (default).
     gate_probability : float
@@ -193,6 +204,20 @@ class FactorGraphParams:
         (minus the tolerance) for the object to count as unoccluded (0.8).
     max_negative_sigma_m : float
         Objects whose largest 1-sigma exceeds this get no negative information (0.5 m).
+    min_expected_pixels : float
+        An object is expected to be detected only if its predicted image area is at least this many
+        pixels (60: twice the smallest blob a detector fires on) — far or small objects get no negative
+        information.
+    default_object_area_m2 : float
+        Apparent area of an object never detected yet, m² (0.005); once detected, each object's image
+        area at 1 m (pixel count x depth², px m²) is learned from its detections' ``Observation.n_points``
+        (a moving average of the logarithm), for the camera it is seen with.
+    retro_min_support : int
+        Re-resolution after the fact: when an object becomes missing, a cluster of at least this many
+        recent mutually consistent false positives of its class, outside the gates of the other objects
+        of the class, is re-explained as the object having moved there (2; 0 disables it).
+    retro_memory_s, retro_memory_size : float, int
+        How long (60 s) and how many (30 per class) false positives are remembered for that.
     window_frames : int
         Frames per ISAM2 window before it is marginalised and restarted (20).
     max_window_factors : int
@@ -208,7 +233,7 @@ class FactorGraphParams:
     use_observation_covariance: bool = True
     pose_sigma_rad: float = 0.01
     pose_sigma_m: float = 0.02
-    observation_bias_sigma_m: float = 0.02
+    observation_bias_sigma_m: float = 0.05
     huber_k: float | None = None
     gate_probability: float = 0.9999
     coarse_gate_factor: float = 4.0
@@ -229,6 +254,11 @@ class FactorGraphParams:
     depth_patch_px: int = 2
     min_unoccluded_fraction: float = 0.8
     max_negative_sigma_m: float = 0.5
+    min_expected_pixels: float = 60.0
+    default_object_area_m2: float = 0.005
+    retro_min_support: int = 2
+    retro_memory_s: float = 60.0
+    retro_memory_size: int = 30
     window_frames: int = 20
     max_window_factors: int = 2000
     relinearize_threshold: float = 0.01
@@ -236,14 +266,14 @@ class FactorGraphParams:
     def __post_init__(self) -> None:
         positive = (
             "initial_sigma_m", "bearing_sigma_rad", "range_sigma_m", "pose_sigma_rad", "pose_sigma_m",
-            "coarse_gate_factor", "false_positive_density_per_m3", "relocation_volume_m3", "missing_sigma_m",
+            "coarse_gate_factor", "false_positive_density_per_m3", "default_object_area_m2", "relocation_volume_m3", "missing_sigma_m",
             "relocation_sigma_m", "min_range_m", "max_negative_sigma_m", "relinearize_threshold",
         )
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValidationError(f"FactorGraphParams.{name} must be finite and > 0, got {v!r}")
-        for name in ("range_sigma_per_m2", "observation_bias_sigma_m", "survival_rate_per_s", "image_margin_px",
+        for name in ("min_expected_pixels", "range_sigma_per_m2", "observation_bias_sigma_m", "survival_rate_per_s", "image_margin_px",
                      "occlusion_margin_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -255,6 +285,12 @@ class FactorGraphParams:
                 raise ValidationError(f"FactorGraphParams.{name} must be in (0, 1), got {v!r}")
         if self.huber_k is not None and not (math.isfinite(self.huber_k) and self.huber_k > 0):
             raise ValidationError(f"FactorGraphParams.huber_k must be None or > 0, got {self.huber_k!r}")
+        if not (math.isfinite(self.retro_memory_s) and self.retro_memory_s >= 0):
+            raise ValidationError(f"FactorGraphParams.retro_memory_s must be finite and >= 0, got {self.retro_memory_s!r}")
+        for name in ("retro_min_support", "retro_memory_size"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValidationError(f"FactorGraphParams.{name} must be an integer >= 0, got {v!r}")
         for name in ("window_frames", "max_window_factors"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -282,6 +318,7 @@ class _Detection:
     br_sigmas: np.ndarray | None = None  # (3,) bearing, bearing, range
     T_world_cam: np.ndarray | None = None
     pose_cov: np.ndarray | None = None
+    area_m2: float = 0.0  # pixel count x z², px m² (the image area at 1 m depth); 0 if unknown
 
 
 @dataclass
@@ -380,6 +417,9 @@ class FactorGraphEstimator:
         self._last_seen = np.array([np.nan if o.last_seen is None else o.last_seen for o in objects.objects()])
         self._n_obs = np.array([o.n_obs for o in objects.objects()], dtype=np.int64)
         self._n_segments = np.ones(n, dtype=np.int64)
+        self._log_area = np.zeros(n)  # log of (pixel count x z²) of the object's detections, px m²
+        self._area_known = np.zeros(n, dtype=bool)
+        self._unexplained: dict[str, list[tuple[float, np.ndarray, np.ndarray]]] = {}  # recent false positives
         self._keys = KeyAllocator()
         self._graph_version = 1
         self._window = self._new_window()
@@ -574,6 +614,9 @@ class FactorGraphEstimator:
             self._missing[k] = True
             result.missing.append(self._ids[k])
             self.stats["became_missing"] += 1
+            if p.retro_min_support > 0:
+                self._retro_relocate(int(k), result)
+        self._forget_unexplained(t)
         w = self._window
         if w.frames >= p.window_frames or w.factors >= p.max_window_factors:
             self._close_window()
@@ -666,7 +709,8 @@ class FactorGraphEstimator:
         R = Rot @ C_cam @ Rot.T + J @ pose_cov @ J.T
         z = Rot @ pc + T[:3, 3]
         sig = np.sqrt(np.array([var_b, var_b, var_r]))
-        return _Detection(i, obs.cls, z, 0.5 * (R + R.T), "camera", pc, r, sig, T, pose_cov)
+        return _Detection(i, obs.cls, z, 0.5 * (R + R.T), "camera", pc, r, sig, T, pose_cov,
+                          float(obs.n_points) * pc[2] * pc[2])
 
     # ------------------------------------------------------------------ association
     def _match_terms(self, members: np.ndarray, Z: np.ndarray, Rs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -767,6 +811,8 @@ class FactorGraphEstimator:
             if kind == "false_positive":
                 result.assignments[det.index] = (None, "false_positive")
                 self.stats["false_positives"] += 1
+                if p.retro_min_support > 0:
+                    self._unexplained.setdefault(det.cls, []).append((t, det.z, det.R))
                 continue
             if k in assigned:  # cannot happen with a 1:1 assignment within a class; guard anyway
                 result.assignments[det.index] = (None, "false_positive")
@@ -801,6 +847,10 @@ class FactorGraphEstimator:
             self._missing[k] = False
             self._last_seen[k] = t
             self._n_obs[k] += 1
+            if det.kind == "camera" and det.area_m2 > 0:
+                a = math.log(det.area_m2)
+                self._log_area[k] = a if not self._area_known[k] else self._log_area[k] + 0.2 * (a - self._log_area[k])
+                self._area_known[k] = True
             assigned.add(k)
             result.assignments[det.index] = (self._ids[k], kind)
 
@@ -837,6 +887,87 @@ class FactorGraphEstimator:
         self._graph_version += 1
         self.stats["windows_closed"] += 1
 
+    # ------------------------------------------------------------------ re-resolution after the fact
+    def _forget_unexplained(self, t: float) -> None:
+        p = self.params
+        for cls, items in self._unexplained.items():
+            if items and (t - items[0][0] > p.retro_memory_s or len(items) > p.retro_memory_size):
+                self._unexplained[cls] = [it for it in items if t - it[0] <= p.retro_memory_s][-p.retro_memory_size:]
+
+    def _retro_relocate(self, k: int, result: UpdateResult) -> None:
+        """Re-explain recent false positives of object ``k``'s class as ``k`` having moved there.
+
+        When ``k`` has just become missing, the unexplained detections of its class that are
+        outside the gate of every other object of the class (the map may have changed since they
+        were made) and of ``k``'s old segment are clustered (pairwise ``d² <= gate`` with the two
+        detections' covariances); the largest cluster with ``retro_min_support`` members becomes
+        ``k``'s new segment: a broad prior at the cluster's mean and one unary world factor per
+        member (their pose uncertainty is inside their covariances).
+        """
+        p = self.params
+        cls = self._cls[k]
+        items = self._unexplained.get(cls, [])
+        if len(items) < p.retro_min_support:
+            return
+        Z = np.array([it[1] for it in items])
+        Rs = np.array([it[2] for it in items])
+        members = self._class_members[cls]
+        others = members[~self._missing[members]]
+        self._refresh(others)
+        ok = np.ones(len(items), dtype=bool)
+        for group in (others, np.array([k])):
+            if group.size:
+                d2, _ = self._match_terms(group, Z, Rs)
+                ok &= (d2 > self._gate).all(axis=1)
+        cand = np.flatnonzero(ok)
+        if cand.size < p.retro_min_support:
+            return
+        d = Z[cand][:, None, :] - Z[cand][None, :, :]
+        S = Rs[cand][:, None] + Rs[cand][None, :]
+        pair = np.einsum("abi,abi->ab", d, np.linalg.solve(S, d[..., None])[..., 0]) <= self._gate
+        best = int(np.argmax(pair.sum(axis=1)))
+        cluster = cand[pair[best]]
+        if cluster.size < p.retro_min_support:
+            return
+        info = np.linalg.inv(Rs[cluster]).sum(axis=0)
+        centre = np.linalg.solve(info, np.einsum("nij,nj->i", np.linalg.inv(Rs[cluster]), Z[cluster]))
+        B = self._bias_cov()
+        self._m0[k] = centre
+        self._S0[k] = np.eye(3) * p.relocation_sigma_m**2
+        self._mu_q[k] = centre
+        self._P_q[k] = self._S0[k] + B
+        w = self._window
+        w.landmarks.pop(k, None)
+        key = self._keys.landmark()
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        graph.add(gtsam.PriorFactorPoint3(key, centre.copy(), self._landmark_noise(self._P_q[k])))
+        values.insert(key, centre.copy())
+        for j in cluster:
+            graph.add(gtsam.PriorFactorPoint3(key, Z[j].copy(), self._landmark_noise(Rs[j])))
+        try:
+            w.isam.update(graph, values)
+        except RuntimeError as exc:
+            logger.warning("ISAM2 update failed in a re-resolution (%s); the window is rebuilt", exc)
+            self.stats["solver_failures"] += 1
+            self._rebuild_window(exclude=set())
+            return
+        w.landmarks[k] = key
+        w.factors += graph.size()
+        self._graph_version += 1
+        self._version[k] = 0
+        self._p_exist[k] = p.initial_existence
+        for _ in cluster:
+            self._p_exist[k] = detection_update(self._p_exist[k], 1.0 - p.detection_probability,
+                                                p.false_alarm_probability)
+        self._missing[k] = False
+        self._n_segments[k] += 1
+        self._n_obs[k] += int(cluster.size)
+        self._last_seen[k] = max(items[j][0] for j in cluster)
+        keep = set(range(len(items))) - set(cluster.tolist())
+        self._unexplained[cls] = [items[j] for j in sorted(keep)]
+        result.relocated.append(self._ids[k])
+        self.stats["retro_relocations"] += 1
+
     # ------------------------------------------------------------------ negative information
     def _negative_information(self, sensor: SensorView, assigned: set[int]) -> None:
         """Missed-detection updates of the objects that should have been seen but were not."""
@@ -865,7 +996,9 @@ class FactorGraphEstimator:
         # uncertainty of each object along the viewing ray (camera z)
         Pc = np.einsum("ji,njk,kl->nil", Rot, self._P_q[idx], Rot)
         sig_max = np.sqrt(np.linalg.eigvalsh(Pc)[:, -1])
-        sharp = sig_max <= p.max_negative_sigma_m
+        px_m2 = np.where(self._area_known[idx], np.exp(self._log_area[idx]), p.default_object_area_m2 * cam.fx * cam.fy)
+        expected_px = px_m2 / (zc * zc)
+        sharp = (sig_max <= p.max_negative_sigma_m) & (expected_px >= p.min_expected_pixels)
         idx, uv, zc, Pc = idx[sharp], uv[sharp], zc[sharp], Pc[sharp]
         if idx.size == 0:
             return

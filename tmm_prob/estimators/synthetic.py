@@ -34,7 +34,7 @@ class SyntheticSensorParams:
     Attributes
     ----------
     width, height : int
-        Image size, pixels (160 x 120).
+        Image size, pixels (320 x 240).
     hfov_deg : float
         Horizontal field of view, degrees (70).
     max_range_m : float
@@ -57,8 +57,8 @@ class SyntheticSensorParams:
         Depth of the wall behind everything, metres (9).
     """
 
-    width: int = 160
-    height: int = 120
+    width: int = 320
+    height: int = 240
     hfov_deg: float = 70.0
     max_range_m: float = 6.0
     detection_probability: float = 0.9
@@ -251,6 +251,7 @@ class SyntheticCamera:
         sr = float(self._range_sigma(np.array(r)))
         r_n = r + rng.normal(0.0, sr)
         pc = u_n * r_n
+        n_px = max(1, int(round(np.pi * (self.camera.fx * p.object_radius_m / max(pc_true[2], 0.05)) ** 2)))
         cov_cam = sr**2 * np.outer(u, u) + (r * p.bearing_sigma_rad) ** 2 * (np.eye(3) - np.outer(u, u))
         Rot = T_est[:3, :3]
         x, y, z = pc
@@ -259,7 +260,7 @@ class SyntheticCamera:
         cov = Rot @ cov_cam @ Rot.T + J @ p.pose_cov @ J.T
         cov = 0.5 * (cov + cov.T)
         return Observation(cls, mean, cov, 1.0, float(t), pc, cov_cam, T_est.copy(), p.pose_cov.copy(),
-                           n_points=100, source_id=source)
+                           n_points=n_px, source_id=source)
 
 
 def _separated_points(rng: np.random.Generator, n: int, low: np.ndarray, high: np.ndarray, min_sep_m: float,
