@@ -8,7 +8,9 @@ back ends behind it:
 * :class:`NoiseModelPerception` — ground truth plus misses, false positives,
   class confusion, depth and keypoint noise (presets ``clean``, ``paper_like``, ``hard``).
 
-Shared building blocks a learned back end reuses: :func:`project_mask`
+Shared building blocks a learned back end reuses (it subclasses
+:class:`PerceptionBase` and implements ``_perceive_frame``): :func:`locate_detections`
+(its :class:`MaskDetection` s -> observations), :func:`project_mask`
 (mask + depth -> robust 3-D centroid with covariance),
 :func:`propagate_to_world` (first-order pose-covariance propagation) and
 :func:`sighting_from_keypoints` (2-D keypoints + depth -> position and gaze).
@@ -39,7 +41,16 @@ from .noise_model import (
     NoiseReport,
 )
 from .person import COCO_KEYPOINTS, PersonParams, lift_keypoints, project_keypoints, sighting_from_keypoints, torso_gaze
-from .projection import MaskProjection, ProjectionParams, erode_mask, observation_from_projection, project_mask
+from .projection import (
+    MaskDetection,
+    MaskProjection,
+    ProjectionParams,
+    depth_inliers,
+    erode_mask,
+    locate_detections,
+    observation_from_projection,
+    project_mask,
+)
 
 __all__ = [
     "Perception",
@@ -61,6 +72,9 @@ __all__ = [
     "project_mask",
     "observation_from_projection",
     "erode_mask",
+    "depth_inliers",
+    "MaskDetection",
+    "locate_detections",
     "PersonParams",
     "COCO_KEYPOINTS",
     "project_keypoints",

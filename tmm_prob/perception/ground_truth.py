@@ -23,7 +23,7 @@ from ..errors import ValidationError
 from ..observation import PERSON_CLASS, Frame, Observation, PersonSighting
 from .base import PerceptionBase, frame_pose_cov
 from .person import PersonParams, project_keypoints, sighting_from_keypoints
-from .projection import ProjectionParams, observation_from_projection, project_mask
+from .projection import MaskDetection, ProjectionParams, locate_detections
 
 __all__ = ["GroundTruthParams", "GroundTruthPerception", "InstanceRegion", "instance_regions"]
 
@@ -167,19 +167,15 @@ class GroundTruthPerception(PerceptionBase):
         pose_cov = frame_pose_cov(frame)
         T = np.asarray(frame.T_world_cam, dtype=float)
         p = self.params
-        observations = []
+        detections = []
         for region in regions:
             if region.cls == PERSON_CLASS or region.cls in p.ignore_classes:
                 continue
             if region.area_px < p.min_pixels:
                 self.stats["object_too_few_pixels"] += 1
                 continue
-            proj = project_mask(depth, region.mask, frame.camera, p.projection, region.window, self.stats)
-            if proj is None:
-                continue
-            observations.append(
-                observation_from_projection(proj, region.cls, T, pose_cov, frame.t, p.score, region.object_id)
-            )
+            detections.append(MaskDetection(region.cls, region.mask, p.score, region.window, region.object_id))
+        observations = locate_detections(frame, detections, p.projection, depth, self.stats)
         sightings = []
         person_mask = person_mask_of(frame, regions)
         if frame.person_keypoints is not None:

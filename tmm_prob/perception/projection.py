@@ -46,9 +46,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ValidationError
-from ..observation import Observation
+from ..observation import Frame, Observation
 from ..world.geometry import CameraIntrinsics
-from .base import valid_depth_mask
+from .base import frame_pose_cov, valid_depth_mask
 from .camera import propagate_to_world, range_sigma_m
 
 __all__ = [
@@ -59,6 +59,8 @@ __all__ = [
     "measurement_covariance",
     "observation_from_projection",
     "erode_mask",
+    "MaskDetection",
+    "locate_detections",
 ]
 
 
@@ -352,3 +354,54 @@ def observation_from_projection(
         n_points=int(projection.n_points),
         source_id=source_id,
     )
+
+
+@dataclass
+class MaskDetection:
+    """A 2-D detection with its mask — what any detector + segmenter back end produces.
+
+    Attributes
+    ----------
+    cls : str
+        Detected class.
+    mask : ndarray of bool, shape (H, W) or the shape of ``window``
+    score : float
+        Detector confidence in [0, 1].
+    window : (slice, slice), optional
+        Bounding box of ``mask`` in the image (None: ``mask`` is full-size).
+    source_id : str, optional
+        Ground-truth instance behind it (simulator diagnostics only).
+    """
+
+    cls: str
+    mask: np.ndarray
+    score: float = 1.0
+    window: tuple[slice, slice] | None = None
+    source_id: str | None = None
+
+
+def locate_detections(
+    frame: Frame,
+    detections: list[MaskDetection],
+    params: ProjectionParams = ProjectionParams(),
+    depth: np.ndarray | None = None,
+    stats: Counter | None = None,
+) -> list[Observation]:
+    """Locate 2-D mask detections in 3-D: one :class:`~tmm_prob.observation.Observation` per locatable detection.
+
+    The shared step of every back end (ground truth, noise model, learned):
+    each mask goes through :func:`project_mask` on the frame's depth (or
+    ``depth``, e.g. a corrupted copy) and :func:`observation_from_projection`
+    with the frame's pose and pose covariance.  Detections without enough
+    valid depth are left out and counted in ``stats``.  The frame is assumed
+    screened (:func:`~tmm_prob.perception.base.screen_frame`).
+    """
+    depth = np.asarray(frame.depth if depth is None else depth)
+    T = np.asarray(frame.T_world_cam, dtype=float)
+    C = frame_pose_cov(frame)
+    out = []
+    for det in detections:
+        proj = project_mask(depth, det.mask, frame.camera, params, det.window, stats)
+        if proj is not None:
+            out.append(observation_from_projection(proj, det.cls, T, C, frame.t, det.score, det.source_id))
+    return out
