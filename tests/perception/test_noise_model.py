@@ -115,6 +115,24 @@ def test_class_confusion_matches_its_matrix(scene):
     np.testing.assert_allclose(P[3], [0, 0, 0, 1.0])
 
 
+def test_explicit_confusion_pairs(scene):
+    frame, _, _ = scene
+    params = NoiseModelParams.preset("paper_like", false_positives_per_frame=0.0, detect_prob_max=1.0,
+                                     detect_area50_px=0.0, confusion_pairs=(("mug", "wineglass", 0.4),))
+    P = params.confusion_matrix(["mug", "waterglass", "wineglass"])
+    np.testing.assert_allclose(P[0], [0.6, 0.0, 0.4])  # the explicit row replaces the group rule
+    np.testing.assert_allclose(P[1], [0.05, 0.9, 0.05])  # the rest of the group keeps it
+    _, reports, _ = _run(params, frame, n=100)
+    mugs = [c.reported_cls for rep in reports for c in rep.candidates if c.true_cls == "mug" and c.reported_cls]
+    assert set(mugs) <= {"mug", "wineglass"}
+    rate = mugs.count("wineglass") / len(mugs)
+    assert abs(rate - 0.4) < 4 * np.sqrt(0.24 / len(mugs))
+    with pytest.raises(ValidationError, match="sum to"):
+        NoiseModelParams(confusion_pairs=(("mug", "plate", 0.7), ("mug", "dishbowl", 0.5)))
+    with pytest.raises(ValidationError, match="confusion_pairs"):
+        NoiseModelParams(confusion_pairs=(("mug", "mug", 0.1),))
+
+
 def test_depth_noise_grows_with_range(scene):
     frame, _, _ = scene
     params = NoiseModelParams.preset("hard")

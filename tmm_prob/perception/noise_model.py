@@ -121,6 +121,10 @@ class NoiseModelParams:
     confusion_prob : float
         Probability that a detection of a grouped class is reported as another member
         of its group (uniformly chosen).
+    confusion_pairs : tuple of (str, str, float)
+        Explicit confusion-matrix entries ``(true, reported, probability)``; a true class
+        with explicit entries uses only those (its group rule is off), e.g. an asymmetric
+        ``("waterglass", "wineglass", 0.2)``.  Each row must sum to at most 1.
     depth_sigma_base_m, depth_sigma_quad_per_m : float
         Applied depth noise ``a + b z²`` (metres, 1/metre).
     depth_dropout_prob : float
@@ -158,6 +162,7 @@ class NoiseModelParams:
     fp_classes: tuple[str, ...] = ()
     confusion_groups: tuple[tuple[str, ...], ...] = DEFAULT_CONFUSION_GROUPS
     confusion_prob: float = 0.1
+    confusion_pairs: tuple[tuple[str, str, float], ...] = ()
     depth_sigma_base_m: float = 0.0015
     depth_sigma_quad_per_m: float = 0.0019
     depth_dropout_prob: float = 0.02
@@ -205,6 +210,18 @@ class NoiseModelParams:
                 raise ValidationError(f"confusion_groups must be disjoint; {sorted(seen & set(g))} appear twice")
             seen |= set(g)
         object.__setattr__(self, "confusion_groups", groups)
+        pairs = tuple((str(a), str(b), float(q)) for a, b, q in self.confusion_pairs)
+        rows: dict[str, float] = {}
+        for a, b, q in pairs:
+            if a == b or not 0.0 <= q <= 1.0:
+                raise ValidationError(
+                    f"confusion_pairs entries must be (true, other class, probability in [0, 1]), got {(a, b, q)!r}"
+                )
+            rows[a] = rows.get(a, 0.0) + q
+        for a, total in rows.items():
+            if total > 1.0 + 1e-12:
+                raise ValidationError(f"confusion_pairs for true class {a!r} sum to {total!r} > 1")
+        object.__setattr__(self, "confusion_pairs", pairs)
         object.__setattr__(self, "fp_classes", tuple(str(c) for c in self.fp_classes))
 
     @classmethod
@@ -250,23 +267,31 @@ class NoiseModelParams:
                 return g
         return None
 
-    def confusion_matrix(self, classes: list[str]) -> np.ndarray:
-        """Row-stochastic matrix ``P[i, j]`` = probability that true class ``classes[i]`` is reported as ``classes[j]``.
+    def confusion_row(self, cls: str) -> tuple[list[str], np.ndarray]:
+        """The classes a detection of true class ``cls`` may be reported as instead, and their probabilities."""
+        explicit = [(b, q) for a, b, q in self.confusion_pairs if a == cls]
+        if explicit:
+            return [b for b, _ in explicit], np.array([q for _, q in explicit])
+        group = self.group_of(cls)
+        if group is None or self.confusion_prob <= 0.0:
+            return [], np.zeros(0)
+        others = [c for c in group if c != cls]
+        return others, np.full(len(others), self.confusion_prob / len(others))
 
-        Group members not in ``classes`` still take their share of the
+    def confusion_matrix(self, classes: list[str]) -> np.ndarray:
+        """Matrix ``P[i, j]`` = probability that true class ``classes[i]`` is reported as ``classes[j]``.
+
+        Confusions into classes not in ``classes`` still take their share of the
         probability (so a row may sum to less than one over ``classes``).
         """
         index = {c: i for i, c in enumerate(classes)}
         P = np.zeros((len(classes), len(classes)))
         for c, i in index.items():
-            g = self.group_of(c)
-            if g is None or self.confusion_prob == 0.0:
-                P[i, i] = 1.0
-                continue
-            P[i, i] = 1.0 - self.confusion_prob
-            for other in g:
-                if other != c and other in index:
-                    P[i, index[other]] = self.confusion_prob / (len(g) - 1)
+            others, probs = self.confusion_row(c)
+            P[i, i] = 1.0 - float(probs.sum())
+            for other, q in zip(others, probs):
+                if other in index:
+                    P[i, index[other]] += q
         return P
 
 
@@ -402,13 +427,14 @@ class NoiseModelPerception(PerceptionBase):
         return observations, sightings
 
     def _confuse(self, cls: str) -> str:
-        p = self.params
-        group = p.group_of(cls)
-        if group is None or p.confusion_prob <= 0.0 or self.rng.random() >= p.confusion_prob:
+        others, probs = self.params.confusion_row(cls)
+        if not others:
             return cls
-        others = [c for c in group if c != cls]
+        k = int(np.searchsorted(np.cumsum(probs), self.rng.random(), side="right"))
+        if k >= len(others):
+            return cls
         self.stats["class_confused"] += 1
-        return others[int(self.rng.integers(len(others)))]
+        return others[k]
 
     def _dilate(self, region: InstanceRegion, H: int, W: int) -> tuple[tuple[slice, slice], np.ndarray]:
         n = self.params.mask_dilate_px
