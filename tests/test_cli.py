@@ -51,3 +51,36 @@ def test_bad_arguments_give_one_line_errors(tmp_path, capsys):
 def test_console_script_entry_point():
     out = subprocess.run([sys.executable, "-m", "tmm_prob", "--help"], capture_output=True, text=True)
     assert out.returncode == 0 and "usage: tmm-prob" in out.stdout
+
+
+def test_demo_compare_run_and_ablation_commands(tmp_path, capsys):
+    assert main(["demo", "--duration", "1", "--out", str(tmp_path / "demo")]) == 0
+    out = capsys.readouterr().out
+    assert "| factor_graph |" in out and "| deterministic |" in out
+    for name in ("figure.png", "figure.pdf", "table.md", "summary.md", "summary.html", "beliefs/final_robot.json"):
+        assert (tmp_path / "demo" / name).exists(), name
+    assert main(["belief", str(tmp_path / "demo" / "beliefs" / "final_robot.json"), "--object",
+                 "apple_0" if False else __import__("tmm_prob").load_belief(
+                     tmp_path / "demo" / "beliefs" / "final_robot.json").ids[0]]) == 0
+    assert "cov [m^2]" in capsys.readouterr().out
+    assert main(["run", "--estimator", "deterministic", "--duration", "1", "--out", str(tmp_path / "run")]) == 0
+    assert (tmp_path / "run" / "frames.csv").exists()
+    capsys.readouterr()
+    assert main(["ablation", "--seeds", "0", "--duration", "1", "--detection", "ground_truth", "--pose",
+                 "ground_truth", "noise_model", "--trajectory", "astar", "none", "--workers", "0",
+                 "--out", str(tmp_path / "abl")]) == 0
+    table = (tmp_path / "abl" / "table.md").read_text()
+    assert table.count("\n") == 2 + 4  # header, rule, 2 poses x 2 trajectories
+    assert "factor_graph [m]" in table and "deterministic [m]" in table
+
+
+def test_experiment_commands_reject_bad_arguments(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--perception", "yolo", "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert main(["run", "--duration", "-2", "--out", str(tmp_path)]) == 1
+    assert "duration_s must be > 0" in capsys.readouterr().err
+    assert main(["run", "--perception", "learned", "--out", str(tmp_path)]) == 1
+    assert "learned" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["sweep", "--seeds", "x-y", "--out", str(tmp_path)])

@@ -1,0 +1,162 @@
+"""The experiment layer on short simulated episodes: both estimators, saving, sweeps (local and Dask), the notebook."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tmm_prob.errors import FormatError, ValidationError
+from tmm_prob.experiments import (
+    RunConfig,
+    Variant,
+    ablation_variants,
+    load_result,
+    load_rows,
+    make_jobs,
+    run_comparison,
+    run_sweep,
+    save_rows,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SHORT = RunConfig(duration_s=3.0, metrics_every=3, expected_smcc_samples=16, checkpoints=3)
+
+
+@pytest.fixture(scope="module")
+def comparison():
+    return run_comparison(SHORT)
+
+
+def test_comparison_has_both_estimators_on_identical_inputs(comparison):
+    fg, det = comparison["factor_graph"], comparison["deterministic"]
+    n = 30
+    for v in (fg, det):
+        assert all(len(col) == n for col in v.frames.values())
+    # identical frames and observations reach both pipelines
+    assert fg.frames["n_observations"] == det.frames["n_observations"]
+    assert fg.frames["n_sightings"] == det.frames["n_sightings"]
+    # the person's own error does not depend on the estimator
+    np.testing.assert_allclose(fg.frames["smcc_human_truth"], det.frames["smcc_human_truth"])
+    # the probabilistic figures exist for the factor graph only (every metrics_every frames and the last)
+    cov = np.asarray(fg.frames["coverage_robot"], float)
+    assert np.isfinite(cov[[0, 3, 29]]).all() and np.isnan(cov[1])
+    assert np.isnan(np.asarray(det.frames["coverage_robot"], float)).all()
+    assert all(o.cov is None for o in det.beliefs["robot"].objects())
+    assert all(o.cov is not None for o in fg.beliefs["robot"].objects())
+    assert len(fg.checkpoints) == len(comparison.truth_checkpoints) == 3
+    assert comparison.person_path.shape == (n, 3)
+
+
+def test_summary_and_dataframe(comparison):
+    rows = comparison.summary()
+    assert [r["estimator"] for r in rows] == ["factor_graph", "deterministic"]
+    for r in rows:
+        assert r["final_smcc_inference"] == pytest.approx(comparison[r["estimator"]].frames["smcc_inference"][-1])
+    df = comparison.to_dataframe()
+    assert set(df["estimator"]) == {"factor_graph", "deterministic"} and len(df) == 60
+
+
+def test_save_and_load_round_trip(comparison, tmp_path):
+    comparison.save(tmp_path / "r")
+    back = load_result(tmp_path / "r")
+    assert back.config == comparison.config
+    assert list(back.variants) == list(comparison.variants)
+    for key, v in comparison.variants.items():
+        np.testing.assert_allclose(back.variants[key].frames["smcc_inference"], v.frames["smcc_inference"])
+        np.testing.assert_allclose(back.variants[key].beliefs["robot"].positions(), v.beliefs["robot"].positions())
+        assert len(back.variants[key].checkpoints) == len(v.checkpoints)
+    np.testing.assert_array_equal(back.grid.occupied, comparison.grid.occupied)
+    assert not list((tmp_path / "r").rglob("*.pkl"))
+
+
+def test_load_result_errors(tmp_path):
+    with pytest.raises(FormatError, match="no config.json"):
+        load_result(tmp_path)
+    (tmp_path / "config.json").write_text('{"format": "tmm_prob.result", "format_version": 99}')
+    with pytest.raises(FormatError, match="format_version"):
+        load_result(tmp_path)
+
+
+def test_same_seed_same_result(comparison):
+    again = run_comparison(SHORT)
+    for key, v in comparison.variants.items():
+        assert again.variants[key].frames["smcc_inference"] == v.frames["smcc_inference"]
+        assert again.variants[key].frames["smcc_robot"] == v.frames["smcc_robot"]
+
+
+def test_config_and_variant_validation():
+    with pytest.raises(ValidationError, match="duration_s"):
+        RunConfig(duration_s=-1)
+    with pytest.raises(ValidationError, match="seed"):
+        RunConfig(seed=-3)
+    with pytest.raises(ValidationError, match="estimator"):
+        Variant(estimator="kalman")
+    with pytest.raises(ValidationError, match="trajectory"):
+        Variant(trajectory="teleport")
+    with pytest.raises(ValidationError, match="detection"):
+        Variant(detection="yolo")
+    with pytest.raises(ValidationError, match="unknown config field"):
+        RunConfig.from_dict({"scenario": "ParentsAreOut", "colour": "red"})
+    assert Variant(detection="noise_model").detection == "noise_model:paper_like"
+    assert len(ablation_variants()) == 2 * 2 * 3 * 2
+
+
+def test_learned_perception_is_a_clear_error():
+    from tmm_prob.experiments import make_perception
+
+    with pytest.raises(ValidationError, match="learned"):
+        make_perception("learned", 0)
+
+
+def _strip_timings(rows):
+    import pandas as pd
+
+    return pd.DataFrame([{k: v for k, v in r.items() if not (k.startswith("time_") or k.endswith("_ms_median"))}
+                         for r in rows])
+
+
+def test_sweep_on_a_dask_cluster_equals_the_local_run(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    base = RunConfig(duration_s=1.0, metrics_every=5, expected_smcc_samples=8, checkpoints=2)
+    variants = [Variant("factor_graph"), Variant("deterministic")]
+    jobs = make_jobs(base, variants, seeds=[0, 1])
+    local, errors = run_sweep(jobs, max_workers=0)
+    assert not errors and len(local) == 4
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        remote, errors = run_sweep(jobs, scheduler=cluster.scheduler_address)
+    assert not errors
+    a, b = _strip_timings(remote), _strip_timings(local)
+    assert list(a.columns) == list(b.columns) and a.equals(b)  # NaN-aware: identical numbers, not just close
+    paths = save_rows(local, tmp_path)
+    assert all(p.exists() for p in paths)
+    df = load_rows(tmp_path)
+    assert len(df) == 4 and set(df["seed"]) == {0, 1}
+
+
+def test_bad_scheduler_address():
+    with pytest.raises(ValidationError, match="scheduler"):
+        run_sweep([], scheduler="localhost")
+
+
+def test_notebook_runs_headless_on_a_small_sweep(tmp_path):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    from tmm_prob.cli import main
+
+    sweep = tmp_path / "sweep"
+    assert main(["sweep", "--seeds", "0-1", "--duration", "1", "--workers", "0", "--out", str(sweep)]) == 0
+    nb = nbformat.read(ROOT / "notebooks" / "analysis.ipynb", as_version=4)
+    os.environ["TMM_SWEEP_DIR"] = str(sweep)
+    try:
+        client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
+                                         resources={"metadata": {"path": str(ROOT / "notebooks")}})
+        client.execute()
+    finally:
+        os.environ.pop("TMM_SWEEP_DIR", None)
+    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    assert "mean inference error ratio over 2 seeds" in text
+    assert "1-sigma" in text
