@@ -426,3 +426,28 @@ def test_small_or_far_objects_get_no_negative_information():
     for k in range(10):
         est2.update([], float(k), sv)
     assert est2.belief()["mug_0"].status == "missing"
+
+
+def test_a_solver_failure_drops_the_frame_and_keeps_the_map():
+    """Fault injection: ISAM2.update raising (as on an indeterminant system) is counted and recovered from."""
+    est = small_estimator()
+    est.update([world_obs("mug", [0.01, 0.0, 2.0])], 1.0)
+    before = est.belief()
+
+    class FailingOnce:
+        def __init__(self, isam):
+            self.isam = isam
+
+        def update(self, *args):
+            raise RuntimeError("Indeterminant linear system detected (injected)")
+
+        def __getattr__(self, name):
+            return getattr(self.isam, name)
+
+    est._window.isam = FailingOnce(est._window.isam)
+    est.update([world_obs("mug", [0.5, 0.0, 2.0], sigma=0.3)], 2.0)
+    assert est.stats["solver_failures"] == 1
+    after = est.belief()
+    np.testing.assert_allclose(after.positions(), before.positions(), atol=1e-12)
+    r = est.update([world_obs("mug", [0.01, 0.0, 2.0])], 3.0)  # a fresh window works again
+    assert r.assignments == [("mug_0", "match")] and est.stats["solver_failures"] == 1

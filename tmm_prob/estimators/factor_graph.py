@@ -861,7 +861,7 @@ class FactorGraphEstimator:
         except RuntimeError as exc:  # e.g. an indeterminant system: drop this frame's factors, keep the map
             logger.warning("ISAM2 update failed (%s); the window is rebuilt without this frame's factors", exc)
             self.stats["solver_failures"] += 1
-            self._rebuild_window(exclude=set(new_landmarks))
+            self._rebuild_window()
             return assigned
         w.landmarks.update(new_landmarks)
         w.factors += graph.size()
@@ -870,7 +870,7 @@ class FactorGraphEstimator:
         self._graph_version += 1
         return assigned
 
-    def _rebuild_window(self, exclude: set[int]) -> None:
+    def _rebuild_window(self) -> None:
         """Start a fresh window from the cached marginals (after a solver failure)."""
         for k in list(self._window.landmarks):
             try:
@@ -949,7 +949,7 @@ class FactorGraphEstimator:
         except RuntimeError as exc:
             logger.warning("ISAM2 update failed in a re-resolution (%s); the window is rebuilt", exc)
             self.stats["solver_failures"] += 1
-            self._rebuild_window(exclude=set())
+            self._rebuild_window()
             return
         w.landmarks[k] = key
         w.factors += graph.size()
