@@ -74,6 +74,8 @@ class ObjectLayout:
         self.household = household
         self.objects = objects
         self.by_id = {o.id: o for o in objects}
+        #: Objects the tidy placement had to put off their home surfaces (homes full).
+        self.away_from_home: list[str] = []
         models = object_models()
         self._rgb = {c: np.asarray(m["rgb"], dtype=float) for c, m in models.items()}
 
@@ -188,12 +190,14 @@ def place_tidy(household: Household, rng: np.random.Generator) -> ObjectLayout:
     """The tidy state: every object on one of its home surfaces (random spot, random yaw).
 
     Objects are numbered per class in file order (``mug_0``, ``mug_1``, ...);
-    instance values run from 1.
+    instance values run from 1.  An object whose home surfaces are full goes to
+    another surface that allows its class (same room first) and is listed in
+    ``away_from_home``.
 
     Raises
     ------
     ValidationError
-        If an object fits on none of its home surfaces.
+        If an object fits on no surface that allows its class.
     """
     models = object_models()
     objects: list[SimObject] = []
@@ -216,5 +220,18 @@ def place_tidy(household: Household, rng: np.random.Generator) -> ObjectLayout:
                 placed = True
                 break
         if not placed:
-            raise ValidationError(f"household {household.name!r}: object {obj.id!r} fits on none of its home surfaces")
+            # the homes are full: any surface where the class may rest, same room as a home first
+            home_rooms = {s.room for s in homes}
+            others = layout.candidate_surfaces(obj)
+            others.sort(key=lambda s: s.room not in home_rooms)
+            for surface in others:
+                spot = layout.find_spot(obj, surface, rng)
+                if spot is not None:
+                    layout.place(obj, surface, spot)
+                    layout.away_from_home.append(obj.id)
+                    placed = True
+                    break
+        if not placed:
+            raise ValidationError(f"household {household.name!r}: object {obj.id!r} fits on no surface that allows "
+                                  f"class {obj.cls!r}")
     return layout

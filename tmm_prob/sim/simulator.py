@@ -204,6 +204,8 @@ class EpisodeStream:
         # objects
         self.layout = place_tidy(hh, self.rng)
         self.tidy_state = self.layout.belief()
+        if self.layout.away_from_home:
+            self.stats["tidy_away_from_home"] = len(self.layout.away_from_home)
         if scenario == "ParentsAreOut":
             self._shuffle()
         self.initial_robot_belief = self.layout.belief(t=0.0)
@@ -428,7 +430,7 @@ class EpisodeStream:
                 person.step(dt)
                 if self.scenario == "CleanUp" and robot_task is None and t >= next_task_t:
                     robot_task = WalkingAgent(follower.position.copy(), follower.yaw, lambda a: [],
-                                              eye_height_m=p.robot_camera_height_m)
+                                              eye_height_m=p.robot_camera_height_m, t=t - dt)
                     robot_task.legs.extend(self._pick_place_task(robot_task, "robot", (0.5, 0.9)))
                     next_task_t = t + p.robot_task_every_s
                 if robot_task is not None:
