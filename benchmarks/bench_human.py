@@ -37,7 +37,8 @@ TARGET_PATH_MS = 30.0
 
 
 def house_grid(size_m: float = 20.0, resolution: float = 0.05, rooms: int = 4, seed: int = 0) -> OccupancyGrid:
-    """A ``rooms`` x ``rooms`` house: 0.1 m walls, a 0.9 m door in every inner wall of every room, 3 furniture blocks per room."""
+    """A ``rooms`` x ``rooms`` house: 0.1 m walls, a 0.9 m door in every inner wall of every room, 3 furniture blocks
+    per room."""
     rng = np.random.default_rng(seed)
     n = int(round(size_m / resolution))
     occ = np.zeros((n, n), dtype=bool)

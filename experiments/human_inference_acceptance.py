@@ -35,7 +35,7 @@ import logging
 import math
 import sys
 import time
-from dataclasses import asdict, replace
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +48,7 @@ from tmm_prob.estimators.factor_graph import FactorGraphEstimator  # noqa: E402
 from tmm_prob.human.deterministic import DeterministicHumanBelief  # noqa: E402
 from tmm_prob.human.inference import HumanBeliefInference, HumanInferenceParams  # noqa: E402
 from tmm_prob.human.trajectory import trajectory_from_poses  # noqa: E402
-from tmm_prob.human.visibility import VisibilityParams  # noqa: E402
+from tmm_prob.human.visibility import class_ranges_for_camera, params_for_camera  # noqa: E402
 from tmm_prob.metrics import coverage, expected_smcc, smcc_per_object  # noqa: E402
 from tmm_prob.perception import GroundTruthPerception  # noqa: E402
 from tmm_prob.sim.household import object_models  # noqa: E402
@@ -81,18 +81,12 @@ def sight_grid(household, resolution: float, tall_m: float = 1.5) -> OccupancyGr
 
 def class_ranges(camera, min_pixels: int) -> dict[str, float]:
     """Per class, the distance at which an object still covers ``min_pixels`` of the person's camera, metres."""
-    out = {}
-    for cls, model in object_models().items():
-        a, b = sorted(model["size_m"])[-2:]
-        out[cls] = float(camera.fx * math.sqrt(a * b / min_pixels))
-    return out
+    return class_ranges_for_camera(camera, {c: m["size_m"] for c, m in object_models().items()}, min_pixels)
 
 
 def person_params(camera, sim: SimParams, mode: str) -> HumanInferenceParams:
-    """The human-inference parameters matched to the simulated person's head camera."""
-    hfov = math.degrees(2 * math.atan(camera.width / (2 * camera.fx)))
-    vfov = math.degrees(2 * math.atan(camera.height / (2 * camera.fy)))
-    vis = VisibilityParams(fov_deg=hfov, vfov_deg=vfov, pitch_deg=math.degrees(-0.3), range_m=6.0)
+    """The human-inference parameters matched to the simulated person's head camera (pitch -0.3 rad)."""
+    vis = params_for_camera(camera, pitch_deg=math.degrees(-0.3), range_m=6.0)
     return HumanInferenceParams(trajectory_mode=mode, visibility=vis)
 
 

@@ -123,7 +123,8 @@ def test_trajectory_modes(flat):
     tidy, _ = _beliefs()
     out = {}
     for mode in ("astar", "none", "ground_truth"):
-        inf = HumanBeliefInference(_robot(), flat, HumanInferenceParams(trajectory_mode=mode, visibility=PARAMS.visibility))
+        params = HumanInferenceParams(trajectory_mode=mode, visibility=PARAMS.visibility)
+        inf = HumanBeliefInference(_robot(), flat, params)
         inf.initialize(tidy)
         walk = _walk()[::5]  # sightings at x = 1.5, 4.0, 6.5 m
         prev_t = None

@@ -154,3 +154,20 @@ def test_soft_window_is_continuous_across_its_two_formulas(sigma):
     rel = np.angle(np.exp(1j * (delta[None, :] + h[:, None])))
     mc = np.mean(np.abs(rel) <= 1.0, axis=0)
     np.testing.assert_allclose(_soft_window(delta, 1.0, np.full(9, sigma), wrap=True), mc, atol=6e-3)
+
+
+def test_params_and_ranges_for_a_camera():
+    from tmm_prob.human.visibility import class_ranges_for_camera, params_for_camera
+    from tmm_prob.world.geometry import CameraIntrinsics
+
+    cam = CameraIntrinsics.from_fov(320, 240, 60.0)
+    p = params_for_camera(cam, pitch_deg=-10.0, range_m=5.0)
+    assert p.fov_deg == pytest.approx(60.0)
+    assert p.vfov_deg == pytest.approx(np.degrees(2 * np.arctan(np.tan(np.radians(30)) * 0.75)))
+    assert p.pitch_deg == -10.0 and p.range_m == 5.0
+    r = class_ranges_for_camera(cam, {"mug": [0.1, 0.1, 0.12], "sofa": [2.0, 0.9, 0.8]}, min_pixels=20)
+    f = 160 / np.tan(np.radians(30))
+    assert r["mug"] == pytest.approx(f * np.sqrt(0.1 * 0.12 / 20))
+    assert r["sofa"] > 10 * r["mug"]
+    with pytest.raises(ValidationError, match="min_pixels"):
+        class_ranges_for_camera(cam, {}, min_pixels=0)

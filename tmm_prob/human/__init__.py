@@ -28,7 +28,14 @@ from .trajectory import (
     trajectory_between,
     trajectory_from_poses,
 )
-from .visibility import VisibilityModel, VisibilityParams, binary_visibility, visibility_weights
+from .visibility import (
+    VisibilityModel,
+    VisibilityParams,
+    binary_visibility,
+    class_ranges_for_camera,
+    params_for_camera,
+    visibility_weights,
+)
 
 __all__ = [
     "HumanBeliefInference",
@@ -52,4 +59,6 @@ __all__ = [
     "VisibilityParams",
     "binary_visibility",
     "visibility_weights",
+    "params_for_camera",
+    "class_ranges_for_camera",
 ]

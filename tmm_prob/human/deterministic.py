@@ -4,8 +4,8 @@ It shares everything upstream with :class:`~tmm_prob.human.inference.HumanBelief
 — the track, the trajectory mode, the path planner, the move bookkeeping and
 the visibility model's geometry (:meth:`VisibilityModel.visible`: the same
 ``fov_deg`` / ``vfov_deg`` / per-class range, hard-edged, and the same ray
-cast) — so the two are compared on identical inputs.  On every sighting the
-objects visible from any pose of the inferred path are fed to
+cast) — so the two are compared on identical inputs.  On every sighting,
+pose by pose along the inferred path, the objects visible from that pose are fed to
 :class:`~tmm_prob.estimators.DeterministicEstimator` (the paper's Algorithm 1:
 per class, the minimum-distance assignment; assigned objects take the
 observed — here the ``β_robot`` — locations).  The belief has no
@@ -48,13 +48,17 @@ class DeterministicHumanBelief(SightingPipeline):
             self._moved[moved] = True
         if traj is None:
             return
-        vis = self.visibility.visible(traj.eyes, traj.headings, pos, object_range_m=self._range).any(axis=0)
-        vis &= ~missing
-        self._seen |= vis
+        vis = self.visibility.visible(traj.eyes, traj.headings, pos, object_range_m=self._range)
+        vis &= ~missing[None, :]
+        self._seen |= vis.any(axis=0)
         sigma2 = self.params.perception_sigma_m**2
-        obs = [Observation(self.cls[k], pos[k].copy(), np.eye(3) * sigma2, 1.0, t) for k in np.flatnonzero(vis)]
-        self.estimator.update(obs, t)
-        self.stats["observations"] += len(obs)
+        # Algorithm 1 runs pose by pose, in time order, on what is in view at each pose
+        for i in np.flatnonzero(vis.any(axis=1)):
+            t_i = float(traj.times[i])
+            obs = [Observation(self.cls[k], pos[k].copy(), np.eye(3) * sigma2, 1.0, t_i)
+                   for k in np.flatnonzero(vis[i])]
+            self.estimator.update(obs, t_i)
+            self.stats["observations"] += len(obs)
 
     def p_seen(self) -> dict[str, float]:
         """Per object: 1.0 if it was in the binary view since it last moved, else 0.0."""

@@ -46,7 +46,6 @@ average of two places; :func:`tmm_prob.metrics.expected_smcc` and
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -105,6 +104,9 @@ class HumanInferenceParams:
     head_sigma_rad : float
         Spread of where the eyes point about the measured (torso) gaze and the path heading, radians:
         added in quadrature to every pose's heading uncertainty (people look around).
+    w_sure : float
+        A sample weight at least this high counts as "seen now" for the most probable belief set
+        (see :meth:`HumanBeliefInference.belief`), whatever the object's ``p_seen`` before.
     """
 
     trajectory_mode: str = "astar"
@@ -118,6 +120,7 @@ class HumanInferenceParams:
     max_history_samples: int = 20000
     initial_sigma_m: float = 0.05
     head_sigma_rad: float = 0.35
+    w_sure: float = 0.4
 
     def __post_init__(self) -> None:
         if self.trajectory_mode not in TRAJECTORY_MODES:
@@ -131,6 +134,7 @@ class HumanInferenceParams:
         for name in ("perception_sigma_m", "glance_s", "moved_threshold_m", "initial_sigma_m"):
             check_positive(getattr(self, name), name)
         check_positive(self.head_sigma_rad, "head_sigma_rad", allow_zero=True)
+        check_probability(self.w_sure, "w_sure")
         v = self.max_history_samples
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise ValidationError(f"max_history_samples must be an integer >= 1, got {v!r}")
@@ -478,20 +482,27 @@ class HumanBeliefInference(SightingPipeline):
             self.estimator.update(obs, t)
             self.stats["pseudo_observations"] += len(obs)
         if traj is not None:
-            likely = np.flatnonzero((q >= p.w_min) & (-np.expm1(self._log_unseen) > 0.5) & ~missing)
-            before = self._mode.belief().positions(self.ids)
-            res = self._mode.update([Observation(self.cls[k], pos[k].copy(), np.eye(3) * sp2, 1.0, t)
-                                     for k in likely], t)
+            # the person's own update runs sample by sample, in time order (as a person sees): at each
+            # sample the objects probably in view (w >= w_min) that were by then more likely seen than not
+            log_before = self._log_unseen - log_unseen_interval
+            p_cum = -np.expm1(log_before[None, :] + np.cumsum(np.log1p(-np.clip(w, 0.0, 1.0 - 1e-12)), axis=0))
+            likely_at = ((w >= p.w_min) & (p_cum > 0.5) | (w >= p.w_sure)) & ~missing[None, :]
             index = {oid: k for k, oid in enumerate(self.ids)}
-            for j, (slot_id, kind) in zip(likely, res.assignments):
-                if kind != "match":
-                    continue
-                k = index[slot_id]
-                if self._source[k] != j:
-                    if np.linalg.norm(before[k] - pos[j]) > p.moved_threshold_m:
-                        self._slot_prev_mean[k] = before[k]
-                        self._slot_prev_cov[k] = self._slot_cov(k)
-                    self._source[k] = j
+            for i in np.flatnonzero(likely_at.any(axis=1)):
+                likely = np.flatnonzero(likely_at[i])
+                t_i = float(traj.times[i])
+                before = self._mode.belief().positions(self.ids)
+                res = self._mode.update([Observation(self.cls[k], pos[k].copy(), np.eye(3) * sp2, 1.0, t_i)
+                                         for k in likely], t_i)
+                for j, (slot_id, kind) in zip(likely, res.assignments):
+                    if kind != "match":
+                        continue
+                    k = index[slot_id]
+                    if self._source[k] != j:
+                        if np.linalg.norm(before[k] - pos[j]) > p.moved_threshold_m:
+                            self._slot_prev_mean[k] = before[k]
+                            self._slot_prev_cov[k] = self._slot_cov(k)
+                        self._source[k] = j
         self._t = t
 
     def _slot_cov(self, k: int) -> np.ndarray:

@@ -11,13 +11,19 @@ inflated grid, the nearest-free-cell index (for snapping) and the MCP objects.
 Speed.  A Dijkstra across a 400 x 400 grid (20 m at 0.05 m) costs ~40 ms
 here.  By default the search runs on cells of about ``search_cell_m`` = 0.1 m
 (the inflated grid pooled 2 x 2, a pooled cell blocked when any of its cells
-is): four times fewer cells, ~10 ms.  The result is optimal on the pooled
+is): four times fewer cells, ~10 ms, plus ~3 ms for the lower bound below.  The result is optimal on the pooled
 grid and *near-optimal* on the fine one: the pooled obstacles are up to one
 pooled cell fatter, so the path can be longer by about a cell per obstacle it
-skirts (0.6 % on the benchmark house; :mod:`benchmarks.bench_human` measures
-it).  Reachability stays exact: when the pooled grid closes a passage the
-fine grid leaves open, the fine search runs.  ``search_cell_m=None`` gives the
-exact fine-grid optimum.
+skirts.  Two checks keep it honest.  Reachability stays exact: when the
+pooled grid closes a passage the fine grid leaves open, the fine search runs.
+And a detour forced by a passage the pooling closed is caught by comparing
+with a lower bound — the optimum on an *optimistic* pooling (free where any
+cell is free) at twice the pooling factor, minus its discretisation — and
+replaced by the fine search when the pooled path exceeds it by more than
+``tolerance`` (5 %) plus two cells.  Over 40 random queries on the benchmark
+house the result is 1-1.5 % longer than the exact optimum at the median and
+at most ~3 % (``benchmarks/bench_human.py`` measures it).
+``search_cell_m=None`` gives the exact fine-grid optimum.
 
 :func:`trajectory_between` turns a path into a :class:`Trajectory` — times,
 eye positions, headings and heading uncertainties at regularly spaced
@@ -452,7 +458,9 @@ def trajectory_between(
                       bool(path.snapped_start or path.snapped_goal), length)
 
 
-def trajectory_at_sighting(sighting: PersonSighting, dwell_s: float, params: TrajectoryParams | None = None) -> Trajectory:
+def trajectory_at_sighting(
+    sighting: PersonSighting, dwell_s: float, params: TrajectoryParams | None = None
+) -> Trajectory:
     """A one-sample trajectory: the person at the sighting, for ``dwell_s`` seconds (the ``none`` mode)."""
     params = params or TrajectoryParams()
     dwell_s = check_positive(dwell_s, "dwell_s", allow_zero=True)

@@ -50,7 +50,8 @@ from ..errors import InputTypeError, ValidationError
 from ..validation import check_array, check_positive
 from ..world.occupancy import OccupancyGrid
 
-__all__ = ["VisibilityParams", "VisibilityModel", "visibility_weights", "binary_visibility"]
+__all__ = ["VisibilityParams", "VisibilityModel", "visibility_weights", "binary_visibility", "params_for_camera",
+           "class_ranges_for_camera"]
 
 
 @dataclass(frozen=True)
@@ -377,3 +378,49 @@ def binary_visibility(
 ) -> np.ndarray:
     """Binary visibility of the deterministic baseline (see :meth:`VisibilityModel.visible`)."""
     return VisibilityModel(grid, params).visible(eyes, headings, objects)
+
+
+def params_for_camera(camera, pitch_deg: float = -17.0, **overrides) -> VisibilityParams:
+    """:class:`VisibilityParams` whose view is a pinhole camera's (e.g. the simulated person's head camera).
+
+    Parameters
+    ----------
+    camera : CameraIntrinsics
+        ``fov_deg`` and ``vfov_deg`` come from its width, height and focal lengths.
+    pitch_deg : float
+        Elevation of the optical axis, degrees (the simulated person walks with the head pitched ~ -17°).
+    **overrides
+        Any other :class:`VisibilityParams` field.
+    """
+    import math
+
+    hfov = math.degrees(2.0 * math.atan(camera.width / (2.0 * camera.fx)))
+    vfov = math.degrees(2.0 * math.atan(camera.height / (2.0 * camera.fy)))
+    return VisibilityParams(**{"fov_deg": hfov, "vfov_deg": vfov, "pitch_deg": pitch_deg, **overrides})
+
+
+def class_ranges_for_camera(camera, class_sizes_m, min_pixels: int = 20) -> dict[str, float]:
+    """Per class, the distance at which an object still covers ``min_pixels`` pixels of ``camera``, metres.
+
+    An object of extent ``a x b`` (its two largest dimensions) covers about
+    ``(f a / d)(f b / d)`` pixels at distance ``d``, so its range is ``f sqrt(a b / min_pixels)``.
+
+    Parameters
+    ----------
+    camera : CameraIntrinsics
+    class_sizes_m : mapping of str to sequence of 3 floats
+        Object size per class, metres.
+    min_pixels : int
+        Pixels an object needs to count as seen.
+    """
+    import math
+
+    if not (isinstance(min_pixels, (int, np.integer)) and min_pixels >= 1):
+        raise ValidationError(f"min_pixels must be an integer >= 1, got {min_pixels!r}")
+    f = math.sqrt(float(camera.fx) * float(camera.fy))
+    out = {}
+    for cls, size in class_sizes_m.items():
+        dims = sorted(check_array(size, f"class_sizes_m[{cls!r}]", shape=(3,)))
+        a, b = dims[-2], dims[-1]
+        out[str(cls)] = float(f * math.sqrt(max(a * b, 1e-12) / min_pixels))
+    return out
