@@ -50,6 +50,10 @@ class Frame:
         Ground-truth COCO-17 keypoints of the person, world frame (simulator only).
     agent : str
         Which agent's camera ("robot" or "person").
+    T_world_cam_true : ndarray, shape (4, 4), or None
+        The renderer's true camera pose (simulator only).  Perception uses it only to
+        project ground-truth annotations (``person_keypoints``) into the image the way a
+        detector would see them; everything it locates goes through ``T_world_cam``.
     """
 
     t: float
@@ -62,6 +66,7 @@ class Frame:
     instance_labels: Mapping[int, tuple[str, str]] | None = None
     person_keypoints: np.ndarray | None = None
     agent: str = "robot"
+    T_world_cam_true: np.ndarray | None = None
 
     def sensor_view(self, max_range_m: float = 6.0) -> SensorView:
         """The :class:`SensorView` of this frame (for negative information)."""

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from tmm_prob.perception import GroundTruthPerception, NoiseModelParams, NoiseModelPerception, torso_gaze
+from tmm_prob.perception import (
+    GroundTruthParams,
+    GroundTruthPerception,
+    NoiseModelParams,
+    NoiseModelPerception,
+    torso_gaze,
+)
 from tmm_prob.perception.person import TORSO
 
 sim = pytest.importorskip("tmm_prob.sim")
@@ -31,8 +37,9 @@ def _visible_surface_mean(frame, T_true, value):
 
 @pytest.mark.parametrize("backend", ["ground_truth", "paper_like"])
 def test_object_centroid_within_2cm_of_visible_surface(episode, backend):
-    if backend == "ground_truth":
-        perception = GroundTruthPerception()
+    if backend == "ground_truth":  # with class size priors (half the diagonal of each object model)
+        radius = {c: 0.5 * float(np.linalg.norm(m["size_m"])) for c, m in sim.object_models().items()}
+        perception = GroundTruthPerception(GroundTruthParams(class_radius_m=radius))
     else:  # mask bleed, erosion and depth noise: the rejection and averaging must still land on the surface
         params = NoiseModelParams.preset("paper_like", detect_prob_max=1.0, detect_area50_px=0.0,
                                          false_positives_per_frame=0.0)
@@ -55,7 +62,7 @@ def test_object_centroid_within_2cm_of_visible_surface(episode, backend):
     dist = np.array(dist)
     assert np.all(dist < 0.02), np.sort(dist)[-5:]
     # the partial-view bias (surface centroid vs object centre) is covered by the covariance
-    assert np.mean(np.array(d2) < stats.chi2.ppf(0.99, 3)) > 0.85
+    assert np.mean(np.array(d2) < stats.chi2.ppf(0.99, 3)) > (0.95 if backend == "ground_truth" else 0.85)
 
 
 def test_gaze_within_10_degrees_of_true_heading(episode):
@@ -77,6 +84,30 @@ def test_gaze_within_10_degrees_of_true_heading(episode):
     assert len(errors) >= 8
     assert np.mean(errors < 10.0) >= 0.9 and np.median(errors) < 5.0 and np.max(errors) < 25.0, np.sort(errors)[-3:]
     assert np.median(position_errors) < 0.08 and np.max(position_errors) < 0.25
+
+
+def test_keypoints_are_projected_with_the_true_pose(episode):
+    """A localisation error moves what perception locates, not where the detector sees the keypoints."""
+    rng = np.random.default_rng(0)
+    perception = GroundTruthPerception()
+    errors, position_errors = [], []
+    for step in episode.steps:
+        frame = step.robot_frame
+        T = frame.T_world_cam.copy()
+        w = rng.normal(0.0, 0.01, 3)
+        angle = np.linalg.norm(w)
+        K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]) / max(angle, 1e-12)
+        T[:3, :3] = T[:3, :3] @ (np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K)
+        T[:3, 3] += T[:3, :3] @ rng.normal(0.0, 0.02, 3)
+        noisy = dataclasses.replace(frame, T_world_cam=T, T_world_cam_true=step.robot_T_world_cam)
+        _, sightings = perception.perceive(noisy)
+        for s in sightings:
+            position_errors.append(np.linalg.norm(s.position[:2] - [step.person_pose.x, step.person_pose.y]))
+            if np.all(np.isfinite(s.keypoints[list(TORSO)]), axis=1).sum() >= 3:
+                errors.append(_angle_deg(s.heading, step.person_pose.yaw))
+    errors = np.array(errors)
+    assert len(errors) >= 8 and np.mean(errors < 10.0) >= 0.9 and np.median(errors) < 5.0
+    assert np.median(position_errors) < 0.1
 
 
 def test_noise_model_rates_on_simulator_frames(episode):

@@ -117,7 +117,8 @@ def test_erosion_keeps_the_image_border():
 
 
 def test_range_grows_the_depth_noise_term():
-    params = ProjectionParams(extent_scale=0.0, ray_extent_scale=0.0, independent_depth_samples=1, min_sigma_m=1e-6)
+    params = ProjectionParams(extent_scale=0.0, ray_extent_scale=0.0, partial_view_scale=0.0, independent_depth_samples=1,
+                              min_sigma_m=1e-6)
     covs = []
     for x in (1.5, 4.0):
         obj = box((x, 0.0, 1.0), (0.05, 0.6, 0.6))

@@ -168,6 +168,21 @@ class PerceptionBase:
         raise NotImplementedError
 
 
+def annotation_pose(frame: Frame) -> np.ndarray:
+    """The pose that projects the frame's ground-truth annotations (person keypoints) into its image.
+
+    The renderer's true pose ``T_world_cam_true`` where the frame carries a finite
+    one, else ``T_world_cam``: a detector sees the keypoints where the renderer drew
+    them, not where the localiser's (perturbed) pose would put them.
+    """
+    T_true = getattr(frame, "T_world_cam_true", None)
+    if T_true is not None:
+        T_true = np.asarray(T_true, dtype=float)
+        if T_true.shape == (4, 4) and np.all(np.isfinite(T_true)):
+            return T_true
+    return np.asarray(frame.T_world_cam, dtype=float)
+
+
 def frame_pose_cov(frame: Frame) -> np.ndarray | None:
     """The (screened) frame's pose covariance (6, 6), symmetrised, or None when it has none."""
     if frame.pose_cov is None:

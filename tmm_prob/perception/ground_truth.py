@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import ValidationError
 from ..observation import PERSON_CLASS, Frame, Observation, PersonSighting
-from .base import PerceptionBase, frame_pose_cov
+from .base import PerceptionBase, annotation_pose, frame_pose_cov
 from .person import PersonParams, project_keypoints, sighting_from_keypoints
 from .projection import MaskDetection, ProjectionParams, locate_detections
 
@@ -43,6 +43,10 @@ class GroundTruthParams:
         Labelled classes never reported as objects (e.g. furniture); the person is never an object.
     score : float
         Confidence attached to every detection (default 1.0).
+    class_radius_m : mapping of str to float
+        Typical object radius per class, metres (a prior, e.g. half the diagonal of the
+        simulator's object models); sizes the partial-view covariance term.  Classes
+        not listed use the visible extent only.
     projection : ProjectionParams
         Mask + depth -> 3-D settings.  The default does not erode the masks
         (``erode_px=0``): a renderer's masks and depth come from the same rays, so
@@ -56,6 +60,7 @@ class GroundTruthParams:
     min_pixels: int = 30
     ignore_classes: frozenset = field(default_factory=frozenset)
     score: float = 1.0
+    class_radius_m: dict = field(default_factory=dict)
     projection: ProjectionParams = field(default_factory=lambda: ProjectionParams(erode_px=0))
     person: PersonParams = field(default_factory=PersonParams)
 
@@ -174,7 +179,8 @@ class GroundTruthPerception(PerceptionBase):
             if region.area_px < p.min_pixels:
                 self.stats["object_too_few_pixels"] += 1
                 continue
-            detections.append(MaskDetection(region.cls, region.mask, p.score, region.window, region.object_id))
+            detections.append(MaskDetection(region.cls, region.mask, p.score, region.window, region.object_id,
+                                            p.class_radius_m.get(region.cls)))
         observations = locate_detections(frame, detections, p.projection, depth, self.stats)
         sightings = []
         person_mask = person_mask_of(frame, regions)
@@ -183,7 +189,9 @@ class GroundTruthPerception(PerceptionBase):
             if kp.shape != (17, 3):
                 self.stats["person_bad_keypoints"] += 1
             else:
-                uv, visible = project_keypoints(kp, frame.camera, T, depth, p.person.occlusion_tolerances())
+                uv, visible = project_keypoints(
+                    kp, frame.camera, annotation_pose(frame), depth, p.person.occlusion_tolerances()
+                )
                 if np.any(visible):
                     s = sighting_from_keypoints(
                         uv, visible, depth, frame.camera, T, pose_cov, frame.t, p.person, person_mask,

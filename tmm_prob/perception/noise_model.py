@@ -53,7 +53,7 @@ import numpy as np
 
 from ..errors import ValidationError
 from ..observation import PERSON_CLASS, Frame, Observation, PersonSighting
-from .base import PerceptionBase, frame_pose_cov, valid_depth_mask
+from .base import PerceptionBase, annotation_pose, frame_pose_cov, valid_depth_mask
 from .camera import range_sigma_m
 from .ground_truth import InstanceRegion, instance_regions, person_mask_of
 from .person import PersonParams, project_keypoints, sighting_from_keypoints
@@ -143,6 +143,9 @@ class NoiseModelParams:
         ``alpha + beta`` of those Beta distributions.
     min_pixels : int
         Instances with fewer true mask pixels are never detected.
+    class_radius_m : mapping of str to float
+        Typical object radius per class (prior) for the partial-view covariance term; the
+        *reported* class's radius is used, as a real system would.
     projection : ProjectionParams
         What perception *assumes* when it builds covariances, and how it cleans masks
         (the presets erode by as many pixels as the masks bleed, so that dilation followed
@@ -174,6 +177,7 @@ class NoiseModelParams:
     fp_score_mean: float = 0.55
     score_concentration: float = 20.0
     min_pixels: int = 30
+    class_radius_m: dict = field(default_factory=dict)
     projection: ProjectionParams = field(default_factory=lambda: ProjectionParams(erode_px=1))
     person: PersonParams = field(default_factory=lambda: PersonParams(keypoint_sigma_px=3.0))
 
@@ -416,7 +420,7 @@ class NoiseModelPerception(PerceptionBase):
                 continue
             cls = self._confuse(region.cls)
             window, mask = self._dilate(region, cam.height, cam.width)
-            proj = project_mask(depth, mask, cam, p.projection, window, self.stats)
+            proj = project_mask(depth, mask, cam, p.projection, window, self.stats, p.class_radius_m.get(cls))
             if proj is None:
                 continue
             record.reported_cls = cls
@@ -483,7 +487,7 @@ class NoiseModelPerception(PerceptionBase):
                 disc = (vv - row) ** 2 + (uu - col) ** 2 <= radius**2
                 tol = p.fp_surface_tol_m + 3.0 * float(p.projection.depth_sigma(depth[row, col]))
                 mask = disc & usable[rs, cs] & (np.abs(depth[rs, cs] - depth[row, col]) <= tol)
-                proj = project_mask(depth, mask, cam, p.projection, (rs, cs))
+                proj = project_mask(depth, mask, cam, p.projection, (rs, cs), None, p.class_radius_m.get(cls))
                 if proj is not None:
                     break
             if proj is None:
@@ -503,7 +507,9 @@ class NoiseModelPerception(PerceptionBase):
         if kp.shape != (17, 3):
             self.stats["person_bad_keypoints"] += 1
             return []
-        uv, visible = project_keypoints(kp, frame.camera, T, true_depth, p.person.occlusion_tolerances())
+        uv, visible = project_keypoints(
+            kp, frame.camera, annotation_pose(frame), true_depth, p.person.occlusion_tolerances()
+        )
         if not np.any(visible):
             return []
         report.person_candidate = True

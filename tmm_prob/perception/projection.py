@@ -30,7 +30,11 @@ The pipeline of :func:`project_mask` for one instance mask:
      ``(ray_extent_scale * s_lat)²``, ``s_lat`` the lateral RMS spread of the
      points: the camera sees only the front of the object, whose centre lies
      about half the object's depth behind the surface, and objects are about
-     as deep as they are wide.
+     as deep as they are wide;
+   * an isotropic partial-view term ``(partial_view_scale * r)²``, ``r`` the
+     object's radius (a class prior where known, else twice the visible
+     spread): seen from above or half hidden, the centre may lie below or
+     beside the visible part.
 
    plus a floor ``min_sigma_m²`` so the matrix is always positive definite.
 
@@ -99,6 +103,11 @@ class ProjectionParams:
         Partial-view term: fraction of the point scatter added to the covariance (default 0.5).
     ray_extent_scale : float
         Object-depth term along the viewing ray, in units of the lateral RMS spread (default 1.5).
+    partial_view_scale : float
+        Isotropic partial-view term: ``(partial_view_scale * r)²`` with ``r`` the larger of
+        the object's radius (a class prior, where known) and twice the visible points'
+        largest RMS spread (default 0.5).  Seen from above or half hidden behind another
+        object, the centre can lie off the visible part in any direction.
     min_sigma_m : float
         Isotropic floor of the measurement 1-sigma, metres (default 0.005).
     """
@@ -115,6 +124,7 @@ class ProjectionParams:
     independent_depth_samples: int = 16
     extent_scale: float = 0.5
     ray_extent_scale: float = 1.5
+    partial_view_scale: float = 0.5
     min_sigma_m: float = 0.005
 
     def __post_init__(self) -> None:
@@ -128,7 +138,7 @@ class ProjectionParams:
             if not getattr(self, name) > 0:
                 raise ValidationError(f"{name} must be > 0, got {getattr(self, name)!r}")
         for name in ("outlier_gap_m", "outlier_gap_rel", "min_depth_m", "depth_sigma_base_m", "depth_sigma_quad_per_m",
-                     "extent_scale", "ray_extent_scale"):
+                     "extent_scale", "ray_extent_scale", "partial_view_scale"):
             if not getattr(self, name) >= 0:
                 raise ValidationError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         if not 0.0 <= self.erode_min_keep <= 1.0:
@@ -209,6 +219,7 @@ def project_mask(
     params: ProjectionParams = ProjectionParams(),
     window: tuple[slice, slice] | None = None,
     stats: Counter | None = None,
+    object_radius_m: float | None = None,
 ) -> MaskProjection | None:
     """Back-project the depth pixels of a mask to a robust 3-D centroid with a covariance (camera frame).
 
@@ -226,6 +237,8 @@ def project_mask(
     stats : Counter, optional
         Incremented by ``object_empty_mask`` / ``object_too_few_depth_points`` when no
         projection is possible, and ``projection_erosion_fallback``.
+    object_radius_m : float, optional
+        Typical radius of the detected class (a prior), metres; sizes the partial-view term.
 
     Returns
     -------
@@ -271,7 +284,7 @@ def project_mask(
     pts = camera.backproject(uu[keep] + c0 + 0.5, vv[keep] + r0 + 0.5, z[keep])
     n = pts.shape[0]
     centroid = pts.mean(axis=0)
-    cov = measurement_covariance(pts, centroid, params)
+    cov = measurement_covariance(pts, centroid, params, object_radius_m)
     return MaskProjection(centroid, cov, n, area - n, area, pts)
 
 
@@ -303,8 +316,10 @@ def depth_inliers(z: np.ndarray, params: ProjectionParams = ProjectionParams()) 
     return keep
 
 
-def measurement_covariance(points: np.ndarray, centroid: np.ndarray, params: ProjectionParams) -> np.ndarray:
-    """Camera-frame covariance (3, 3) of a surface centroid (the four terms of the module docstring)."""
+def measurement_covariance(
+    points: np.ndarray, centroid: np.ndarray, params: ProjectionParams, object_radius_m: float | None = None
+) -> np.ndarray:
+    """Camera-frame covariance (3, 3) of a surface centroid (the terms of the module docstring)."""
     n = points.shape[0]
     diff = points - centroid
     S = diff.T @ diff / max(n - 1, 1)
@@ -318,6 +333,8 @@ def measurement_covariance(points: np.ndarray, centroid: np.ndarray, params: Pro
     P = np.eye(3) - rr
     lateral_var = float(np.trace(P @ S @ P)) / 2.0
     cov = cov + rr * params.ray_extent_scale**2 * lateral_var
+    radius = max(float(object_radius_m or 0.0), 2.0 * float(np.sqrt(max(np.linalg.eigvalsh(S)[-1], 0.0))))
+    cov = cov + np.eye(3) * (params.partial_view_scale * radius) ** 2
     cov = cov + np.eye(3) * params.min_sigma_m**2
     return 0.5 * (cov + cov.T)
 
@@ -371,6 +388,8 @@ class MaskDetection:
         Bounding box of ``mask`` in the image (None: ``mask`` is full-size).
     source_id : str, optional
         Ground-truth instance behind it (simulator diagnostics only).
+    object_radius_m : float, optional
+        Typical radius of the class (prior), for the partial-view covariance term.
     """
 
     cls: str
@@ -378,6 +397,7 @@ class MaskDetection:
     score: float = 1.0
     window: tuple[slice, slice] | None = None
     source_id: str | None = None
+    object_radius_m: float | None = None
 
 
 def locate_detections(
@@ -401,7 +421,7 @@ def locate_detections(
     C = frame_pose_cov(frame)
     out = []
     for det in detections:
-        proj = project_mask(depth, det.mask, frame.camera, params, det.window, stats)
+        proj = project_mask(depth, det.mask, frame.camera, params, det.window, stats, det.object_radius_m)
         if proj is not None:
             out.append(observation_from_projection(proj, det.cls, T, C, frame.t, det.score, det.source_id))
     return out
