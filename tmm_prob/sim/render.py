@@ -153,6 +153,7 @@ class Renderer:
         light = np.asarray(self.params.light_dir, dtype=float)
         self._light = light / np.linalg.norm(light)
         self._plans: dict[tuple[CameraIntrinsics, int], _CameraPlan] = {}
+        self._last_dynamic: tuple[Mesh, object] | None = None
         self.set_static(static)
 
     # Scene management ---------------------------------------------------
@@ -166,6 +167,7 @@ class Renderer:
         self._static_t = o3d.core.Tensor(np.ascontiguousarray(static.triangles, dtype=np.uint32))
         self._static_tables = self._face_tables(static)
         self._static_scene = self._build([])
+        self._last_dynamic = None
 
     def _face_tables(self, mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per-triangle face index; per-face instance and shaded colour, each with a sentinel row (no return) last."""
@@ -221,6 +223,7 @@ class Renderer:
             dv = o3d.core.Tensor(np.ascontiguousarray(dynamic.vertices, dtype=np.float32))
             dt = o3d.core.Tensor(np.ascontiguousarray(dynamic.triangles, dtype=np.uint32))
             scene = self._build([(dv, dt)])
+            self._last_dynamic = (dynamic, scene)  # reused by cast_distances with the same dynamic mesh
             s_tri, s_inst, s_rgb = self._static_tables
             d_tri, d_inst, d_rgb = self._face_tables(dynamic)
             n_static_faces = len(s_inst) - 1
@@ -307,7 +310,9 @@ class Renderer:
         d = d / np.maximum(length, 1e-9)[:, None]
         rays = np.ascontiguousarray(np.concatenate([o, d], axis=1), dtype=np.float32)
         scene = self._static_scene
-        if dynamic is not None and len(dynamic.triangles):
+        if dynamic is not None and self._last_dynamic is not None and self._last_dynamic[0] is dynamic:
+            scene = self._last_dynamic[1]
+        elif dynamic is not None and len(dynamic.triangles):
             o3d = self._o3d
             scene = self._build([(o3d.core.Tensor(np.ascontiguousarray(dynamic.vertices, dtype=np.float32)),
                                   o3d.core.Tensor(np.ascontiguousarray(dynamic.triangles, dtype=np.uint32)))])

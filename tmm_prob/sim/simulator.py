@@ -467,8 +467,8 @@ class EpisodeStream:
             person_view = renderer.render(cam, T_person, concatenate_meshes(carried_by["robot"]) if carried_by["robot"]
                                           else None, rgb=self.render)
             robot_frame = None
+            dyn = concatenate_meshes([person_body] + carried_by["person"]) if carried_by["person"] else person_body
             if self.render:
-                dyn = concatenate_meshes([person_body] + carried_by["person"])
                 robot_view = renderer.render(cam, T_robot, dyn, rgb=True)
                 T_loc = self._localised(T_robot)
                 robot_frame = Frame(t=t, camera=cam, T_world_cam=T_loc, depth=robot_view.depth, rgb=robot_view.rgb,
@@ -476,7 +476,7 @@ class EpisodeStream:
                                     instance_labels=self.instance_labels, person_keypoints=kp.copy(), agent="robot")
             else:
                 T_loc = None
-            n_kp = self._keypoints_visible(renderer, T_robot, kp, person_body)
+            n_kp = self._keypoints_visible(renderer, T_robot, kp, dyn)
             visible, observations = self._person_perception(person_view, T_person, t, obs_cov)
             result = estimator.update(observations, t)
             if k == 0 or any(kind == "match" for _, kind in result.assignments):
