@@ -3,8 +3,9 @@
 For each back end (ground truth, noise model ``paper_like`` and ``hard``) over
 the robot frames of one simulated episode (320 x 240):
 
-* median milliseconds per ``perceive`` call (soft target: <= 20 ms, i.e. well
-  inside a 10 Hz frame budget);
+* median wall-clock and CPU milliseconds per ``perceive`` call (soft target:
+  <= 20 ms wall, i.e. well inside a 10 Hz frame budget; the CPU time is the
+  figure to trust on a shared machine);
 * observations and person sightings per frame;
 * object accuracy: median distance of the observation to the object's true
   centre, and the fraction of true centres inside the observation's 99 %
@@ -19,6 +20,7 @@ Prints medians and writes ``benchmarks/results/bench_perception.json``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import sys
@@ -44,12 +46,16 @@ def _angle_deg(a: float, b: float) -> float:
 
 def evaluate(perception, steps) -> dict:
     """Time ``perception`` on every step's robot frame and score its output against the true state."""
-    times, n_obs, n_sight, centre_err, inside, gaze_err, pos_err = [], [], [], [], [], [], []
+    times, cpu, n_obs, n_sight, centre_err, inside, gaze_err, pos_err = [], [], [], [], [], [], [], []
     for step in steps:
         frame = step.robot_frame
-        t0 = time.perf_counter()
+        if getattr(frame, "T_world_cam_true", None) is None:
+            # the simulator's true camera pose, so that keypoints are drawn where the renderer put them
+            frame = dataclasses.replace(frame, T_world_cam_true=step.robot_T_world_cam)
+        t0, c0 = time.perf_counter(), time.process_time()
         obs, sightings = perception.perceive(frame)
         times.append((time.perf_counter() - t0) * 1e3)
+        cpu.append((time.process_time() - c0) * 1e3)
         n_obs.append(len(obs))
         n_sight.append(len(sightings))
         truth = {o.id: o.mean for o in step.true_state.objects()}
@@ -69,6 +75,7 @@ def evaluate(perception, steps) -> dict:
 
     return {
         "median_ms_per_frame": med(times),
+        "median_cpu_ms_per_frame": med(cpu),
         "p90_ms_per_frame": float(np.percentile(times, 90)),
         "observations_per_frame": float(np.mean(n_obs)),
         "sightings_per_frame": float(np.mean(n_sight)),
@@ -120,7 +127,8 @@ def main(argv: list[str] | None = None) -> int:
     result = run(args.quick, args.seed)
     for name, b in result["backends"].items():
         print(
-            f"{name:>12}: {b['median_ms_per_frame']:.1f} ms/frame (p90 {b['p90_ms_per_frame']:.1f}), "
+            f"{name:>12}: {b['median_ms_per_frame']:.1f} ms/frame (p90 {b['p90_ms_per_frame']:.1f}, "
+            f"CPU {b['median_cpu_ms_per_frame']:.1f}), "
             f"{b['observations_per_frame']:.1f} obs/frame, centre error {b['object_centre_error_median_m']}, "
             f"99% ellipse coverage {b['object_centre_inside_99pct_ellipse']}, "
             f"gaze error {b['gaze_error_median_deg']} deg, position error {b['person_position_error_median_m']} m"

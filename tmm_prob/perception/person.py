@@ -20,7 +20,8 @@ simulator's true keypoints projected into the image):
    front of the torso).  With no torso plane the head direction (nose minus
    the ears, in the floor plane) is a fallback with a larger sigma; with
    neither, the sighting carries the position only (gaze NaN, sigma inf).
-4. **Position** = centroid of the visible torso joints (shoulders, hips).
+4. **Position** = centre of the torso joints (shoulders, hips); a joint whose
+   partner is hidden is moved across the body by a typical half spacing.
    Covariances: per keypoint, lateral ``z * keypoint_sigma_px / f`` and
    along the ray the sensor depth noise plus the body-depth uncertainty;
    then the camera pose covariance, propagated to first order.  The gaze
@@ -434,6 +435,41 @@ def _gaze_sigma(points_world: np.ndarray, covs_world: np.ndarray, gaze: np.ndarr
     return float(np.sqrt(var))
 
 
+def _torso_centre(
+    points_world: np.ndarray, torso: list[int], gaze: np.ndarray, camera_position: np.ndarray, params: PersonParams
+) -> np.ndarray:
+    """World (3,) centre of the torso from its visible joints, completing a missing side.
+
+    With all four joints it is their mean.  A joint whose partner (the other
+    shoulder or hip) is hidden is moved across the body by the typical half
+    spacing (``0.9`` and ``0.5`` of ``torso_half_width_m`` for shoulders and
+    hips): along the left axis when the gaze is known, else along the
+    horizontal viewing ray (the hidden side is the far one).
+    """
+    P = points_world
+    sides = {LEFT_SHOULDER: 1.0, RIGHT_SHOULDER: -1.0, LEFT_HIP: 1.0, RIGHT_HIP: -1.0}
+    partner = {LEFT_SHOULDER: RIGHT_SHOULDER, RIGHT_SHOULDER: LEFT_SHOULDER, LEFT_HIP: RIGHT_HIP, RIGHT_HIP: LEFT_HIP}
+    half = {LEFT_SHOULDER: 0.9, RIGHT_SHOULDER: 0.9, LEFT_HIP: 0.5, RIGHT_HIP: 0.5}
+    left = None
+    if np.all(np.isfinite(gaze)) and np.hypot(gaze[0], gaze[1]) > 1e-6:
+        fh = np.array([gaze[0], gaze[1], 0.0]) / np.hypot(gaze[0], gaze[1])
+        left = np.array([-fh[1], fh[0], 0.0])
+    centres = []
+    for k in torso:
+        if partner[k] in torso:
+            centres.append(P[k])  # pairs average out
+            continue
+        w = half[k] * params.torso_half_width_m
+        if left is not None:
+            centres.append(P[k] - sides[k] * w * left)
+        else:
+            d = P[k] - np.asarray(camera_position, dtype=float)
+            d[2] = 0.0
+            norm = float(np.linalg.norm(d))
+            centres.append(P[k] + (w * d / norm if norm > 1e-6 else 0.0))
+    return np.mean(centres, axis=0)
+
+
 def sighting_from_keypoints(
     uv: np.ndarray,
     visible: np.ndarray,
@@ -510,8 +546,8 @@ def sighting_from_keypoints(
         # the camera's rotation uncertainty (body frame) seen as a world yaw error
         C_rot_w = R @ np.asarray(pose_cov, dtype=float)[:3, :3] @ R.T
         sigma = float(np.hypot(sigma, np.sqrt(max(C_rot_w[2, 2], 0.0))))
-    # position: centroid of the visible torso joints, propagated with the pose covariance
-    centre_c = pts_c[torso].mean(axis=0)
+    # position: the torso centre, propagated with the pose covariance
+    centre_c = transform_points(invert_pose(T), _torso_centre(pts_w, torso, gaze, T[:3, 3], params))
     n = len(torso)
     cov_c = covs_c[torso].sum(axis=0) / n**2
     ray = centre_c / np.linalg.norm(centre_c)
