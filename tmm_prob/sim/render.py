@@ -115,8 +115,11 @@ class _CameraPlan:
         self.ray_x = np.ascontiguousarray(rays_cam[:, 0], dtype=np.float32)
         self.ray_y = np.ascontiguousarray(rays_cam[:, 1], dtype=np.float32)
         self.shape = (H, W)
-        us = np.unique(np.r_[np.arange(0, W, block), W - 1])
-        vs = np.unique(np.r_[np.arange(0, H, block), H - 1])
+        if block == 2:  # the sliced 2x2 path: even pixels only; a trailing odd row/column is cast
+            us, vs = np.arange(0, W, 2), np.arange(0, H, 2)
+        else:
+            us = np.unique(np.r_[np.arange(0, W, block), W - 1])
+            vs = np.unique(np.r_[np.arange(0, H, block), H - 1])
         self.us, self.vs = us, vs
         uu, vv = np.meshgrid(us, vs)
         self.coarse_flat = (vv * W + uu).ravel()
@@ -215,7 +218,10 @@ class Renderer:
         -------
         RenderResult
         """
-        T = check_pose(T_world_cam, "T_world_cam")
+        return self._render(camera, check_pose(T_world_cam, "T_world_cam"), dynamic, rgb)
+
+    def _render(self, camera: CameraIntrinsics, T: np.ndarray, dynamic: Mesh | None, rgb: bool) -> RenderResult:
+        """:meth:`render` without input validation (the simulator's inner loop)."""
         o3d = self._o3d
         plan = self._plan(camera)
         # Face tables (static first, then dynamic; a sentinel row at the end, picked by face index -1).
@@ -267,6 +273,38 @@ class Renderer:
         if self.params.block_px == 1:
             cast(plan.all_flat)
             rays_cast = n
+        elif self.params.block_px == 2:
+            # Regular 2x2 blocks by slicing: a pixel between two coarse samples needs those two on one face,
+            # a block centre all four; 1/z at the midpoint (centre) is the mean of the two (four) samples.
+            face[:] = -2  # -2: still to cast
+            cast(plan.coarse_flat)
+            F = face.reshape(H, W)
+            Z = z.reshape(H, W)
+            Fc = F[0::2, 0::2]
+            Zc = Z[0::2, 0::2]
+            iz = np.zeros_like(Zc)
+            np.divide(1.0, Zc, out=iz, where=Zc > 0)
+            hc, wc = Fc.shape
+
+            def fill(rows: slice, cols: slice, keys: list[np.ndarray], invs: list[np.ndarray]) -> None:
+                same = keys[0] == keys[1]
+                for k in keys[2:]:
+                    same &= keys[0] == k
+                inv = sum(invs) / len(invs)
+                zz = np.zeros_like(inv)
+                np.divide(1.0, inv, out=zz, where=inv > 0)
+                F[rows, cols] = np.where(same, keys[0], -2)
+                Z[rows, cols] = zz
+
+            odd_c, odd_r = slice(1, 2 * wc - 1, 2), slice(1, 2 * hc - 1, 2)
+            fill(slice(0, None, 2), odd_c, [Fc[:, :-1], Fc[:, 1:]], [iz[:, :-1], iz[:, 1:]])
+            fill(odd_r, slice(0, None, 2), [Fc[:-1], Fc[1:]], [iz[:-1], iz[1:]])
+            fill(odd_r, odd_c, [Fc[:-1, :-1], Fc[:-1, 1:], Fc[1:, :-1], Fc[1:, 1:]],
+                 [iz[:-1, :-1], iz[:-1, 1:], iz[1:, :-1], iz[1:, 1:]])
+            refine = np.flatnonzero(face == -2)
+            if len(refine):
+                cast(refine)
+            rays_cast = len(plan.coarse_flat) + len(refine)
         else:
             cast(plan.coarse_flat)
             fc = face[plan.coarse_flat]

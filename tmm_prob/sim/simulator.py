@@ -464,12 +464,12 @@ class EpisodeStream:
             carried_by = {who: [self.layout.object_mesh(self.layout.by_id[o]) for o, w in self._carried.items()
                                 if w == who] for who in ("person", "robot")}
             # person's camera: the robot's carried objects, not the person's own body or hands
-            person_view = renderer.render(cam, T_person, concatenate_meshes(carried_by["robot"]) if carried_by["robot"]
+            person_view = renderer._render(cam, T_person, concatenate_meshes(carried_by["robot"]) if carried_by["robot"]
                                           else None, rgb=self.render)
             robot_frame = None
             dyn = concatenate_meshes([person_body] + carried_by["person"]) if carried_by["person"] else person_body
             if self.render:
-                robot_view = renderer.render(cam, T_robot, dyn, rgb=True)
+                robot_view = renderer._render(cam, T_robot, dyn, True)
                 T_loc = self._localised(T_robot)
                 robot_frame = Frame(t=t, camera=cam, T_world_cam=T_loc, depth=robot_view.depth, rgb=robot_view.rgb,
                                     pose_cov=pose_cov.copy(), instance=robot_view.instance,
