@@ -37,16 +37,15 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..belief import BeliefState
 from ..errors import InputTypeError, ValidationError
 from ..estimators.deterministic import DeterministicEstimator
 from ..observation import PERSON_CLASS, Frame, Observation
-from ..world.geometry import CameraIntrinsics, camera_pose, transform_points, invert_pose
+from ..world.geometry import CameraIntrinsics, camera_pose, invert_pose, transform_points
 from .agents import Dwell, RobotFollower, RobotPose, Walk, WalkingAgent, plan_walk
 from .episode import Episode, EpisodeStep, RelocationEvent
 from .household import Household, load_household
 from .mesh import Mesh, concatenate_meshes
-from .objects import ObjectLayout, SimObject, place_tidy
+from .objects import SimObject, place_tidy
 from .person import PersonBody, eye_point, person_keypoints, person_mesh
 from .render import Renderer, RenderParams
 
@@ -314,6 +313,7 @@ class EpisodeStream:
         vp = hh.viewpoints
         resting = [o for o in layout.objects if o.surface is not None
                    and hh.surface_by_id[o.surface].furniture in vp]
+        dests: list[str] = []
         for _ in range(10):
             if not resting:
                 break
@@ -383,6 +383,7 @@ class EpisodeStream:
     def _rebuild(self, renderer: Renderer, house_mesh: Mesh) -> None:
         renderer.set_static(concatenate_meshes([house_mesh, self.layout.resting_mesh()]))
         self.stats["scene_rebuilds"] += 1
+        logger.debug("static scene rebuilt (%d relocations so far)", len(self.events))
 
     def _run(self) -> Iterator[EpisodeStep]:
         hh, rng, p, cam = self.household, self.rng, self.params, self.camera
