@@ -615,7 +615,9 @@ def simulate(scenario: str, seed: int, household: str | Household = "default", d
     render : bool
         Keep rendered frames in the steps.  With ``False`` ``robot_frame`` and
         ``person_frame`` are None (the person's camera is still rendered
-        internally, without colour, for their ground-truth belief).
+        internally, without colour, for their ground-truth belief).  Kept
+        frames cost about 0.85 MB per agent and step at 320 x 240 (1 GB for a
+        60 s episode at 10 Hz): use :func:`iter_episode` for long runs.
     params : SimParams, optional
 
     Returns
