@@ -424,7 +424,7 @@ def load_episode(directory: str | Path, load_frames: bool = True) -> Episode:
             robot_frame = person_frame = None
             if frames_saved:
                 robot_frame = _load_frame(d / "frames" / f"robot_{k:06d}.npz", t, cam, T_r if T_rl is None else T_rl,
-                                          pose_cov, labels, kp, "robot")
+                                          pose_cov, labels, kp, "robot", T_true=T_r)
                 person_frame = _load_frame(d / "frames" / f"person_{k:06d}.npz", t, cam, T_p, None, labels, kp,
                                            "person")
             episode.steps.append(EpisodeStep(
@@ -445,7 +445,7 @@ def load_episode(directory: str | Path, load_frames: bool = True) -> Episode:
 
 
 def _load_frame(path: Path, t: float, cam: CameraIntrinsics, T: np.ndarray, pose_cov: np.ndarray | None,
-                labels: dict, kp: np.ndarray, agent: str) -> Frame | None:
+                labels: dict, kp: np.ndarray, agent: str, T_true: np.ndarray | None = None) -> Frame | None:
     if not path.is_file():
         return None
     try:
@@ -456,5 +456,6 @@ def _load_frame(path: Path, t: float, cam: CameraIntrinsics, T: np.ndarray, pose
     except (OSError, ValueError, KeyError) as exc:
         raise FormatError(f"cannot read frame {path}: {str(exc).splitlines()[0]}") from None
     return Frame(t=t, camera=cam, T_world_cam=T, depth=depth, rgb=rgb, pose_cov=pose_cov, instance=instance,
-                 instance_labels=labels, person_keypoints=kp if agent == "robot" else None, agent=agent)
+                 instance_labels=labels, person_keypoints=kp if agent == "robot" else None, agent=agent,
+                 T_world_cam_true=T_true)
 

@@ -474,7 +474,8 @@ class EpisodeStream:
                 T_loc = self._localised(T_robot)
                 robot_frame = Frame(t=t, camera=cam, T_world_cam=T_loc, depth=robot_view.depth, rgb=robot_view.rgb,
                                     pose_cov=pose_cov.copy(), instance=robot_view.instance,
-                                    instance_labels=self.instance_labels, person_keypoints=kp.copy(), agent="robot")
+                                    instance_labels=self.instance_labels, person_keypoints=kp.copy(), agent="robot",
+                                    T_world_cam_true=T_robot)
             else:
                 T_loc = None
             n_kp = self._keypoints_visible(renderer, T_robot, kp, dyn)
