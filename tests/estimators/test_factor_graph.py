@@ -29,6 +29,7 @@ def camera_obs(cls, point_cam, T=None, sigma=0.01, pose_cov=None):
 
 
 def small_estimator(**kw):
+    kw.setdefault("detection_area50_px", 0.0)  # a constant recall (0.9) unless a test asks otherwise
     b = make_belief(["mug", "mug", "plate"], positions=[[0.0, 0.0, 2.0], [2.0, 0.0, 2.0], [5.0, 5.0, 1.0]], covs=0.05)
     est = FactorGraphEstimator(FactorGraphParams(**kw))
     est.initialize(b)
@@ -385,7 +386,10 @@ def test_reverse_order_is_re_resolved_after_the_fact():
     """New place seen first (a false positive then), old place seen empty afterwards: the id is re-resolved."""
     from tmm_prob.estimators.synthetic import relocation_trial
 
-    on = [relocation_trial(FactorGraphEstimator, np.random.default_rng(s), "new_first")["resolved"] for s in range(20)]
+    def matched():  # the synthetic camera's recall is a constant 0.9: the estimator is told so
+        return FactorGraphEstimator(FactorGraphParams(detection_area50_px=0.0))
+
+    on = [relocation_trial(matched, np.random.default_rng(s), "new_first")["resolved"] for s in range(20)]
     off = [relocation_trial(lambda: FactorGraphEstimator(FactorGraphParams(retro_min_support=0)),
                             np.random.default_rng(s), "new_first")["resolved"] for s in range(5)]
     assert np.mean(on) >= 0.9, np.mean(on)
@@ -451,3 +455,35 @@ def test_a_solver_failure_drops_the_frame_and_keeps_the_map():
     np.testing.assert_allclose(after.positions(), before.positions(), atol=1e-12)
     r = est.update([world_obs("mug", [0.01, 0.0, 2.0])], 3.0)  # a fresh window works again
     assert r.assignments == [("mug_0", "match")] and est.stats["solver_failures"] == 1
+
+
+def test_recall_falls_with_the_expected_image_area():
+    """With the paper_like recall curve a ~100 px object needs many more empty views than a large one."""
+    cam, depth = _front_camera()  # a never-seen mug 2 m away is expected to cover ~96 px (default area)
+    sv = SensorView(cam, np.eye(4), None, depth, 6.0)
+    est = small_estimator(detection_area50_px=150.0)
+    for k in range(8):
+        est.update([], float(k), sv)
+    p8 = est.existence("mug_0")
+    assert est.belief()["mug_0"].status == "tracked" and p8 > 0.5
+    for k in range(8, 40):
+        est.update([], float(k), sv)
+    assert est.belief()["mug_0"].status == "missing"
+    const = small_estimator()
+    for k in range(8):
+        const.update([], float(k), sv)
+    assert const.existence("mug_0") < p8
+
+
+def test_a_detection_on_an_object_of_another_class_never_relocates():
+    """A 'mug' seen exactly where the plate is looks like a misclassified plate, not the missing mug."""
+    est = small_estimator()
+    cam, depth = _front_camera()
+    sv = SensorView(cam, np.eye(4), None, depth, 6.0)
+    for k in range(8):
+        est.update([], float(k), sv)
+    assert est.belief()["mug_0"].status == "missing"
+    r = est.update([world_obs("mug", [5.0, 5.0, 1.0])], 9.0)  # on plate_0
+    assert r.assignments == [(None, "false_positive")] and r.relocated == []
+    r = est.update([world_obs("mug", [5.0, 3.5, 1.0])], 10.0)  # 1.5 m from it: a relocation
+    assert r.assignments == [("mug_0", "relocation")]

@@ -46,6 +46,8 @@ Model (DESIGN section 4)
   by :func:`tmm_prob.association.gated_assignment` (Hungarian).  A relocation
   starts a new segment: a new landmark key with a broad prior
   (``relocation_sigma_m``) at the detection; the old segment is frozen.
+  A detection lying on a tracked object of another class (a likely
+  misclassification by the detector) may match but never relocate.
 * **Negative information.**  Objects not explained by any detection whose
   estimate projects inside the image (``image_margin_px``), within
   ``[min_range_m, sensor.max_range_m]``, and is not occluded (at least
@@ -54,7 +56,7 @@ Model (DESIGN section 4)
   two sigmas of its own uncertainty along the ray)
   are treated as missed detections by the persistence filter
   (:mod:`tmm_prob.estimators.persistence`, Rosen et al. 2016) with the
-  detector recall ``P_D`` as the likelihood.  Below ``missing_threshold`` the
+  detector recall ``P_D`` at the object's expected image area as the likelihood.  Below ``missing_threshold`` the
   object's status becomes ``missing`` and its reported covariance is inflated
   by ``missing_sigma_m²`` (isotropic).  A later detection at its old place
   matches it again (with its uninflated marginal); one elsewhere relocates it.
@@ -168,7 +170,13 @@ class FactorGraphParams:
     coarse_gate_factor : float
         A candidate whose stale marginal gives ``d² > coarse_gate_factor × gate`` is not re-queried (4).
     detection_probability : float
-        Detector recall ``P_D`` = 1 - ``P_M`` of a visible object (0.8).
+        Detector recall ``P_D`` = 1 - ``P_M`` of a large, fully visible object (0.9); used in the
+        association costs.
+    detection_area50_px, detection_area_log_width : float
+        Recall of an object expected to cover ``a`` pixels, used by the negative information:
+        ``detection_probability / (1 + exp(-(ln a - ln detection_area50_px) / detection_area_log_width))``
+        (150 px, 0.5: the recall curve of the ``paper_like`` perception); ``detection_area50_px = 0``
+        makes it constant.
     false_alarm_probability : float
         ``P_F`` of the persistence filter: a detection explained by an object that is gone (0.01).
     false_positive_density_per_m3 : float
@@ -178,6 +186,9 @@ class FactorGraphParams:
     min_moved_probability : float
         Floor of ``1 - p_e`` in the relocation cost (1e-3); raise it to make relocation cheaper
         regardless of negative information (e.g. for world observations of a person's view).
+    other_class_radius_m : float
+        A detection within this distance (and the gate) of a tracked object of *another* class is
+        treated as a possible misclassification of that object: it may match but never relocate (0.5).
     initial_existence : float
         Persistence probability of every object at ``initialize`` and of a new segment (0.99).
     min_existence : float
@@ -206,8 +217,8 @@ class FactorGraphParams:
         Objects whose largest 1-sigma exceeds this get no negative information (0.5 m).
     min_expected_pixels : float
         An object is expected to be detected only if its predicted image area is at least this many
-        pixels (60: twice the smallest blob a detector fires on) — far or small objects get no negative
-        information.
+        pixels (30: the smallest blob a detector fires on) — far or small objects get no negative
+        information; above it the recall follows ``detection_area50_px``.
     default_object_area_m2 : float
         Apparent area of an object never detected yet, m² (0.005); once detected, each object's image
         area at 1 m (pixel count x depth², px m²) is learned from its detections' ``Observation.n_points``
@@ -237,11 +248,14 @@ class FactorGraphParams:
     huber_k: float | None = None
     gate_probability: float = 0.9999
     coarse_gate_factor: float = 4.0
-    detection_probability: float = 0.8
+    detection_probability: float = 0.9
+    detection_area50_px: float = 150.0
+    detection_area_log_width: float = 0.5
     false_alarm_probability: float = 0.01
     false_positive_density_per_m3: float = 1e-3
     relocation_volume_m3: float = 200.0
     min_moved_probability: float = 1e-3
+    other_class_radius_m: float = 0.5
     initial_existence: float = 0.99
     min_existence: float = 1e-4
     survival_rate_per_s: float = 1e-4
@@ -254,7 +268,7 @@ class FactorGraphParams:
     depth_patch_px: int = 2
     min_unoccluded_fraction: float = 0.8
     max_negative_sigma_m: float = 0.5
-    min_expected_pixels: float = 60.0
+    min_expected_pixels: float = 30.0
     default_object_area_m2: float = 0.005
     retro_min_support: int = 2
     retro_memory_s: float = 60.0
@@ -266,14 +280,14 @@ class FactorGraphParams:
     def __post_init__(self) -> None:
         positive = (
             "initial_sigma_m", "bearing_sigma_rad", "range_sigma_m", "pose_sigma_rad", "pose_sigma_m",
-            "coarse_gate_factor", "false_positive_density_per_m3", "default_object_area_m2", "relocation_volume_m3", "missing_sigma_m",
+            "coarse_gate_factor", "false_positive_density_per_m3", "default_object_area_m2", "other_class_radius_m", "detection_area_log_width", "relocation_volume_m3", "missing_sigma_m",
             "relocation_sigma_m", "min_range_m", "max_negative_sigma_m", "relinearize_threshold",
         )
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValidationError(f"FactorGraphParams.{name} must be finite and > 0, got {v!r}")
-        for name in ("min_expected_pixels", "range_sigma_per_m2", "observation_bias_sigma_m", "survival_rate_per_s", "image_margin_px",
+        for name in ("detection_area50_px", "min_expected_pixels", "range_sigma_per_m2", "observation_bias_sigma_m", "survival_rate_per_s", "image_margin_px",
                      "occlusion_margin_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -319,6 +333,7 @@ class _Detection:
     T_world_cam: np.ndarray | None = None
     pose_cov: np.ndarray | None = None
     area_m2: float = 0.0  # pixel count x z², px m² (the image area at 1 m depth); 0 if unknown
+    other_class: bool = False  # inside the gate of a tracked object of another class (a likely misclassification)
 
 
 @dataclass
@@ -404,6 +419,8 @@ class FactorGraphEstimator:
         for k, c in enumerate(self._cls):
             groups.setdefault(c, []).append(k)
         self._class_members = {c: np.array(v, dtype=int) for c, v in groups.items()}
+        self._cls_code = {c: k for k, c in enumerate(groups)}
+        self._cls_codes = np.array([self._cls_code[c] for c in self._cls], dtype=int)
         B = self._bias_cov()
         self._m0 = objects.positions().copy()
         self._S0 = np.empty((n, 3, 3))
@@ -600,6 +617,7 @@ class FactorGraphEstimator:
                 by_class.setdefault(det.cls, []).append(det)
 
         self._refresh_candidates(by_class)
+        self._flag_other_class(by_class)
         decisions: list[tuple[_Detection, str, int | None]] = []
         for cls, dets in by_class.items():
             decisions.extend(self._associate(cls, dets))
@@ -741,6 +759,25 @@ class FactorGraphEstimator:
         if todo:
             self._refresh(np.concatenate(todo))
 
+    def _flag_other_class(self, by_class: dict[str, list[_Detection]]) -> None:
+        """Flag detections that sit on a tracked object of another class: a misclassification is likelier there
+        than a relocation, so such a detection may match but never relocate (cached marginals, no queries)."""
+        dets = [d for ds in by_class.values() for d in ds]
+        if not dets:
+            return
+        Z = np.array([d.z for d in dets])
+        near = np.linalg.norm(Z[:, None, :] - self._mu_q[None, :, :], axis=2) <= self.params.other_class_radius_m
+        cls_idx = np.array([self._cls_code[d.cls] for d in dets])
+        near &= (self._cls_codes[None, :] != cls_idx[:, None]) & ~self._missing[None, :]
+        for i, j in zip(*np.nonzero(near)):
+            d = dets[i]
+            if d.other_class:
+                continue
+            S = self._P_q[j] + d.R
+            r = d.z - self._mu_q[j]
+            if float(r @ np.linalg.solve(S, r)) <= self._gate:
+                d.other_class = True
+
     def _associate(self, cls: str, dets: list[_Detection]) -> list[tuple[_Detection, str, int | None]]:
         p = self.params
         members = self._class_members[cls]
@@ -754,6 +791,9 @@ class FactorGraphEstimator:
         moved = np.maximum(1.0 - pe, p.min_moved_probability)
         reloc = np.broadcast_to(-np.log(moved) - self._log_pd + math.log(p.relocation_volume_m3) + log_miss, d2.shape)
         reloc = np.where(d2 > self._gate, reloc, np.inf)  # a relocation is to somewhere outside the object's gate
+        other = np.array([d.other_class for d in dets])
+        if other.any():
+            reloc = np.where(other[:, None], np.inf, reloc)
         fp = -math.log(p.false_positive_density_per_m3)
         out = []
         for a in gated_assignment(match, reloc, fp):
@@ -811,7 +851,7 @@ class FactorGraphEstimator:
             if kind == "false_positive":
                 result.assignments[det.index] = (None, "false_positive")
                 self.stats["false_positives"] += 1
-                if p.retro_min_support > 0:
+                if p.retro_min_support > 0 and not det.other_class:
                     self._unexplained.setdefault(det.cls, []).append((t, det.z, det.R))
                 continue
             if k in assigned:  # cannot happen with a 1:1 assignment within a class; guard anyway
@@ -1017,10 +1057,13 @@ class FactorGraphEstimator:
             tol = p.occlusion_margin_m + 2.0 * np.sqrt(np.maximum(Pc[:, 2, 2], 0.0))
             free = valid & (patch >= (zc - tol)[:, None])
             visible = free.mean(axis=1) >= p.min_unoccluded_fraction
-        idx = idx[visible]
+        idx, px = idx[visible], expected_px[sharp][visible]
         if idx.size == 0:
             return
+        pd = np.full(idx.size, p.detection_probability)
+        if p.detection_area50_px > 0:
+            pd = pd / (1.0 + np.exp(-(np.log(px) - math.log(p.detection_area50_px)) / p.detection_area_log_width))
         self._p_exist[idx] = np.maximum(
-            miss_update(self._p_exist[idx], 1.0 - p.detection_probability, p.false_alarm_probability), p.min_existence
+            miss_update(self._p_exist[idx], 1.0 - pd, p.false_alarm_probability), p.min_existence
         )
         self.stats["missed_detections"] += int(idx.size)
