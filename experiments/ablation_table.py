@@ -1,0 +1,69 @@
+"""The paper's ablation table (detection × pose × trajectory), both estimators side by side.
+
+    python experiments/ablation_table.py [--seeds 0-4] [--workers 2] [--out results/ablation]
+
+Mean ± std over seeds of the mean inference error SMCC(β̂_human, β_human)
+per object over a ParentsAreOut episode.  All 24 variants of a seed run on
+one simulated episode.  ``learned`` rows (OWLv2 / a pose network) need model
+weights not available here and are not run.  Rewrites the ``ablation``
+block of the README.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "experiments"))
+
+from _readme import replace_block  # noqa: E402
+
+from tmm_prob.cli.common import parse_seeds  # noqa: E402
+from tmm_prob.experiments import RunConfig, ablation_variants, make_jobs, run_sweep, save_rows  # noqa: E402
+from tmm_prob.report import ablation_table, markdown_table  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-4"))
+    ap.add_argument("--duration", type=float, default=None)
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--scheduler", default=None)
+    ap.add_argument("--out", default=str(ROOT / "results" / "ablation"))
+    ap.add_argument("--no-readme", action="store_true")
+    args = ap.parse_args(argv)
+    from tqdm import tqdm
+
+    t0 = time.perf_counter()
+    base = RunConfig(duration_s=args.duration, metrics_every=10, expected_smcc_samples=16)
+    jobs = make_jobs(base, ablation_variants(), args.seeds)
+    rows, errors = run_sweep(jobs, scheduler=args.scheduler, max_workers=args.workers,
+                             progress=functools.partial(tqdm, total=len(jobs), desc="ablation"))
+    for e in errors:
+        print("failed:", e)
+    out = Path(args.out)
+    save_rows(rows, out)
+    heads, cells = ablation_table(rows)
+    text = markdown_table(heads, cells)
+    (out / "table.md").write_text(text + "\n")
+    print(text)
+    wall = time.perf_counter() - t0
+    seeds = f"{min(args.seeds)}-{max(args.seeds)}"
+    if not args.no_readme:
+        replace_block("ablation", "\n".join([
+            f"Mean inference error SMCC(β̂_human, β_human) per object, averaged over the episode; ParentsAreOut, "
+            f"default household, seeds {seeds} (mean ± std over seeds); `noise_model:paper_like` stands in for the "
+            f"paper's OWLv2 detection and RTM+MM pose rows. Produced by "
+            f"`python experiments/ablation_table.py --seeds {seeds}` ({wall / 60:.0f} min on this 2-core machine).",
+            "",
+            text,
+        ]))
+    return 1 if errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
