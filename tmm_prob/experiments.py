@@ -456,15 +456,44 @@ def make_robot_estimator(kind: str):
     raise ValidationError(f"estimator must be one of {ESTIMATORS}, got {kind!r}")
 
 
-def make_human_pipeline(kind: str, robot_estimator, grid: OccupancyGrid, trajectory: str,
-                        sight_grid: OccupancyGrid | None = None):
-    """The human-belief pipeline of a variant (probabilistic or the deterministic baseline)."""
-    from .human.deterministic import DeterministicHumanBelief
-    from .human.inference import HumanBeliefInference, HumanInferenceParams
+#: Eye-level pitch of the person's view, radians (the simulated person walks with the head pitched down ~17°).
+PERSON_VIEW_PITCH_RAD = -0.3
+#: Range beyond which the person is assumed not to notice objects, metres.
+PERSON_VIEW_RANGE_M = 6.0
 
-    params = HumanInferenceParams(trajectory_mode=trajectory)
+
+def person_model(camera, min_pixels: int = 20, trajectory: str = "astar"):
+    """The human-inference parameters and per-class ranges for a person who sees like ``camera``.
+
+    The person's view is modelled as a pinhole camera of the same field of view, pitched by
+    :data:`PERSON_VIEW_PITCH_RAD`; an object counts as noticeable out to the distance at which it
+    still covers ``min_pixels`` pixels (its size from the class catalogue).
+
+    Returns
+    -------
+    params : HumanInferenceParams
+    class_range_m : dict of str -> float
+    """
+    import math
+
+    from .human.inference import HumanInferenceParams
+    from .human.visibility import class_ranges_for_camera, params_for_camera
+    from .sim.household import object_models
+
+    vis = params_for_camera(camera, pitch_deg=math.degrees(PERSON_VIEW_PITCH_RAD), range_m=PERSON_VIEW_RANGE_M)
+    ranges = class_ranges_for_camera(camera, {c: m["size_m"] for c, m in object_models().items()}, min_pixels)
+    return HumanInferenceParams(trajectory_mode=trajectory, visibility=vis), ranges
+
+
+def make_human_pipeline(kind: str, robot_estimator, grid: OccupancyGrid, trajectory: str, camera,
+                        sight_grid: OccupancyGrid | None = None, min_pixels: int = 20):
+    """The human-belief pipeline of a variant (probabilistic or the deterministic baseline), on identical settings."""
+    from .human.deterministic import DeterministicHumanBelief
+    from .human.inference import HumanBeliefInference
+
+    params, ranges = person_model(camera, min_pixels, trajectory)
     cls = HumanBeliefInference if kind == "factor_graph" else DeterministicHumanBelief
-    return cls(robot_estimator, grid, params, sight_grid=sight_grid)
+    return cls(robot_estimator, grid, params, sight_grid=sight_grid, class_range_m=ranges)
 
 
 def _checkpoint_steps(n_steps: int, k: int) -> list[int]:
@@ -518,8 +547,12 @@ def run_variants(
         if n_steps == 0 or episode.steps[0].robot_frame is None:
             raise ValidationError("episode must hold rendered robot frames (load_episode of an episode saved with frames)")
     grid = stream.grid
-    sight_grid = stream.household.occupancy_grid(grid.resolution, furniture=False) if hasattr(
-        stream, "household") else None
+    # walls and tall furniture block sight at eye level; low furniture blocks walking only
+    sight_grid = stream.household.occupancy_grid(grid.resolution, min_height_m=1.5)
+    from .world.geometry import CameraIntrinsics
+
+    camera = CameraIntrinsics.from_dict(stream.config["camera"])
+    min_pixels = int(stream.config.get("params", {}).get("min_object_pixels", 20))
 
     # shared components ------------------------------------------------------
     perceptions = {spec: make_perception(spec, config.seed) for v in variants for spec in (v.detection, v.pose)}
@@ -530,7 +563,8 @@ def run_variants(
         robots[key] = est
     humans = {}
     for v in variants:
-        h = make_human_pipeline(v.estimator, robots[(v.estimator, v.detection)], grid, v.trajectory, sight_grid)
+        h = make_human_pipeline(v.estimator, robots[(v.estimator, v.detection)], grid, v.trajectory, camera,
+                                sight_grid, min_pixels)
         h.initialize(stream.initial_person_belief)
         humans[v] = h
 

@@ -487,3 +487,21 @@ def test_a_detection_on_an_object_of_another_class_never_relocates():
     assert r.assignments == [(None, "false_positive")] and r.relocated == []
     r = est.update([world_obs("mug", [5.0, 3.5, 1.0])], 10.0)  # 1.5 m from it: a relocation
     assert r.assignments == [("mug_0", "relocation")]
+
+
+def test_belief_is_cached_between_updates_and_returned_as_copies():
+    from tmm_prob.estimators.factor_graph import FactorGraphEstimator
+    from tmm_prob.observation import Observation
+
+    from ..conftest import make_belief
+
+    est = FactorGraphEstimator()
+    est.initialize(make_belief(["mug", "plate"], positions=[[0, 0, 0], [2, 0, 0]], covs=0.05))
+    a = est.belief()
+    a["mug_0"].mean[0] = 99.0  # a caller's copy: must not leak into the estimator
+    b = est.belief()
+    assert b["mug_0"].mean[0] == 0.0
+    est.update([Observation("mug", np.array([0.05, 0.0, 0.0]), np.eye(3) * 1e-4)], t=1.0)
+    c = est.belief()
+    assert c["mug_0"].mean[0] > 0.0 and c["mug_0"].n_obs == 1
+    np.testing.assert_array_equal(c.positions(), est.belief().positions())

@@ -409,6 +409,7 @@ class FactorGraphEstimator:
         """
         if not isinstance(objects, BeliefState):
             raise InputTypeError(f"objects must be a BeliefState, got {type(objects).__name__}")
+        self._belief_cache: BeliefState | None = None
         p = self.params
         n = len(objects)
         self._ids = objects.ids
@@ -507,9 +508,12 @@ class FactorGraphEstimator:
     def belief(self) -> BeliefState:
         """All objects: means, covariances (3x3, m²), status, last_seen and n_obs (a copy).
 
-        Only landmarks of the current window whose marginal is stale are queried.
+        Only landmarks of the current window whose marginal is stale are queried, and the
+        result is cached until the next ``update``: repeated calls between frames cost a copy.
         """
         self._require()
+        if self._belief_cache is not None:  # nothing changed since the last call
+            return self._belief_cache.copy()
         self._refresh(list(self._window.landmarks))
         objs = []
         for k, oid in enumerate(self._ids):
@@ -521,7 +525,8 @@ class FactorGraphEstimator:
                     None if np.isnan(last) else float(last), int(self._n_obs[k]),
                 )
             )
-        return BeliefState(objs, t=self._t)
+        self._belief_cache = BeliefState(objs, t=self._t)
+        return self._belief_cache.copy()
 
     def covariance(self, object_id: str) -> np.ndarray:
         """The 3x3 location covariance (m², world frame) of one object (inflated when missing).
@@ -586,6 +591,7 @@ class FactorGraphEstimator:
             Bad detections are reported as ``skipped`` and counted in :attr:`stats`; a bad ``t`` skips the frame.
         """
         self._require()
+        self._belief_cache = None  # every update may change the belief
         if isinstance(observations, Observation) or not isinstance(observations, Sequence):
             raise InputTypeError(f"observations must be a sequence of Observation, got {type(observations).__name__}")
         result = UpdateResult(t=float("nan"), assignments=[(None, "skipped")] * len(observations))

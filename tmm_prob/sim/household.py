@@ -334,7 +334,8 @@ class Household:
                 return room.name
         return None
 
-    def occupancy_grid(self, resolution: float = 0.05, furniture: bool = True, margin_m: float = 0.5) -> OccupancyGrid:
+    def occupancy_grid(self, resolution: float = 0.05, furniture: bool = True, margin_m: float = 0.5,
+                       min_height_m: float = 0.0) -> OccupancyGrid:
         """The floor plan as an :class:`OccupancyGrid` (map_server conventions).
 
         Parameters
@@ -346,6 +347,9 @@ class Household:
             With ``False`` only walls are occupied.
         margin_m : float
             Free border around the house bounds.
+        min_height_m : float
+            Only furniture at least this tall is marked: ``min_height_m=1.5`` gives the grid that
+            blocks *sight* at eye level (walls, shelves, tall cabinets), while low furniture blocks walking only.
         """
         from ..validation import check_positive
 
@@ -362,7 +366,8 @@ class Household:
             occ |= _near_segment(X, Y, wall.start, wall.end, wall.thickness_m / 2 + 1e-9)
         if furniture:
             for f in self.furniture:
-                occ |= _in_polygon(X, Y, f.footprint())
+                if f.size_m[2] >= min_height_m:
+                    occ |= _in_polygon(X, Y, f.footprint())
         # outside every room and not a wall: outside the house, blocked for walking
         inside = np.zeros_like(occ)
         for room in self.rooms:
