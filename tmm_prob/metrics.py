@@ -284,16 +284,33 @@ def _log_density(x: np.ndarray, w: np.ndarray, mu: np.ndarray, cov: np.ndarray) 
 
 def _hpd_level(obj: ObjectBelief, x: np.ndarray, rng: np.random.Generator, n_samples: int) -> float | None:
     """Mass of the smallest region of highest density that contains x (0 at the mode, → 1 far away)."""
-    arr = _mixture_arrays(obj)
-    if arr is None:
-        return None
-    w, mu, cov = arr
-    if len(w) == 1:
-        d = x - mu[0]
-        return float(chi2.cdf(d @ np.linalg.solve(cov[0], d), df=3))
-    k = rng.choice(len(w), size=n_samples, p=w)
-    samples = mu[k] + np.einsum("nij,nj->ni", np.linalg.cholesky(cov[k]), rng.standard_normal((n_samples, 3)))
-    return float(np.mean(_log_density(samples, w, mu, cov) >= _log_density(x, w, mu, cov)[0]))
+    return _hpd_levels([(obj, x)], rng, n_samples)[0]
+
+
+def _hpd_levels(pairs: list[tuple[ObjectBelief, np.ndarray]], rng: np.random.Generator,
+                n_samples: int) -> list[float | None]:
+    """:func:`_hpd_level` of many (belief, point) pairs; single Gaussians in closed form, all at once."""
+    out: list[float | None] = [None] * len(pairs)
+    single_idx, single_d, single_cov = [], [], []
+    for i, (obj, x) in enumerate(pairs):
+        arr = _mixture_arrays(obj)
+        if arr is None:
+            continue
+        w, mu, cov = arr
+        if len(w) == 1:
+            single_idx.append(i)
+            single_d.append(x - mu[0])
+            single_cov.append(cov[0])
+            continue
+        k = rng.choice(len(w), size=n_samples, p=w)
+        samples = mu[k] + np.einsum("nij,nj->ni", np.linalg.cholesky(cov[k]), rng.standard_normal((n_samples, 3)))
+        out[i] = float(np.mean(_log_density(samples, w, mu, cov) >= _log_density(x, w, mu, cov)[0]))
+    if single_idx:
+        d = np.array(single_d)
+        m2 = np.einsum("ni,ni->n", d, np.linalg.solve(np.array(single_cov), d[..., None])[..., 0])
+        for i, v in zip(single_idx, chi2.cdf(m2, df=3)):
+            out[i] = float(v)
+    return out
 
 
 def coverage(
@@ -316,10 +333,8 @@ def coverage(
     if not 0.0 < level < 1.0:
         raise ValidationError(f"level must be in (0, 1), got {level!r}")
     rng = np.random.default_rng(0) if rng is None else rng
-    levels = [
-        _hpd_level(o, x, rng, n_samples) for o, x in _pairs(estimate, truth, match) if o.status in statuses
-    ]
-    levels = [v for v in levels if v is not None]
+    pairs = [(o, x) for o, x in _pairs(estimate, truth, match) if o.status in statuses]
+    levels = [v for v in _hpd_levels(pairs, rng, n_samples) if v is not None]
     return float(np.mean(np.array(levels) <= level)) if levels else float("nan")
 
 
@@ -345,8 +360,8 @@ def calibration_curve(
     hpd = [
         v
         for e, t in zip(ests, truths)
-        for o, x in _pairs(e, t, match)
-        if (v := _hpd_level(o, x, rng, 2000)) is not None
+        for v in _hpd_levels(_pairs(e, t, match), rng, 2000)
+        if v is not None
     ]
     if not hpd:
         return levels, np.full_like(levels, np.nan)
