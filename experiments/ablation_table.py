@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     t0 = time.perf_counter()
-    base = RunConfig(duration_s=args.duration, metrics_every=10, expected_smcc_samples=16)
+    base = RunConfig(duration_s=args.duration, curve_every=10, metrics_every=30, expected_smcc_samples=16)
     jobs = make_jobs(base, ablation_variants(), args.seeds)
     rows, errors = run_sweep(jobs, scheduler=args.scheduler, max_workers=args.workers,
                              progress=functools.partial(tqdm, total=len(jobs), desc="ablation"))

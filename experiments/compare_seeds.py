@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     t0 = time.perf_counter()
-    base = RunConfig(duration_s=args.duration, metrics_every=10, expected_smcc_samples=32)
+    base = RunConfig(duration_s=args.duration, curve_every=2, metrics_every=10, expected_smcc_samples=32)
     jobs = []
     for det in args.perception:
         jobs += make_jobs(base, [Variant(e, det, det, "astar") for e in ESTIMATORS], args.seeds)

@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-readme", action="store_true", help="do not touch README.md / docs/")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    result = run_comparison(RunConfig(seed=args.seed, duration_s=args.duration))
+    result = run_comparison(RunConfig(seed=args.seed, duration_s=args.duration, curve_every=2, metrics_every=10))
     out = write_report(result, args.out)
     wall = time.perf_counter() - t0
     heads, cells = summary_table(result.summary())

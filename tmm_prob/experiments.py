@@ -141,6 +141,8 @@ class RunConfig:
         Frames per second.
     metrics_every : int
         Compute the costlier figures (coverage, NEES, expected SMCC) every this many frames (and at the last).
+    curve_every : int
+        Score the SMCC curves every this many frames (and at the last); 1 = every frame.
     expected_smcc_samples : int
         Monte Carlo samples of the expected SMCC.
     checkpoints : int
@@ -153,6 +155,7 @@ class RunConfig:
     duration_s: float | None = None
     rate_hz: float = 10.0
     metrics_every: int = 5
+    curve_every: int = 1
     expected_smcc_samples: int = 64
     checkpoints: int = 6
 
@@ -163,7 +166,7 @@ class RunConfig:
             raise ValidationError(f"duration_s must be > 0, got {self.duration_s!r}")
         if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise ValidationError(f"rate_hz must be > 0, got {self.rate_hz!r}")
-        for name in ("metrics_every", "expected_smcc_samples", "checkpoints"):
+        for name in ("metrics_every", "curve_every", "expected_smcc_samples", "checkpoints"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
                 raise ValidationError(f"{name} must be a positive integer, got {value!r}")
@@ -638,16 +641,23 @@ def run_variants(
                 events[v].append({"t": t, "kind": "relocation", "object_id": oid})
             for oid in res.missing:
                 events[v].append({"t": t, "kind": "missing", "object_id": oid})
-            f = frames[v]
-            f["t"].append(t)
-            f["n_observations"].append(len(perceived[v.detection][0]))
-            f["n_sightings"].append(len(sightings))
-            f["robot_update_ms"].append(robot_ms[key])
-            f["human_update_ms"].append(1e3 * dt_h)
+            scored = (k % config.curve_every == 0) or k == n_steps - 1
+            if scored:
+                f = frames[v]
+                f["t"].append(t)
+                f["n_observations"].append(len(perceived[v.detection][0]))
+                f["n_sightings"].append(len(sightings))
+                f["robot_update_ms"].append(robot_ms[key])
+                f["human_update_ms"].append(1e3 * dt_h)
         # metrics
         t0 = time.perf_counter()
         full = (k % config.metrics_every == 0) or k == n_steps - 1
         for v, h in humans.items():
+            if not scored:
+                if k in cps:
+                    checkpoints[v].append({"t": t, "robot": robots[(v.estimator, v.detection)].belief(),
+                                           "human_inferred": h.belief()})
+                continue
             robot_b = robots[(v.estimator, v.detection)].belief()
             human_b = h.belief()
             f = frames[v]

@@ -20,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    config = RunConfig(scenario="ParentsAreOut", seed=args.seed, duration_s=args.duration)
+    config = RunConfig(scenario="ParentsAreOut", seed=args.seed, duration_s=args.duration, curve_every=2, metrics_every=10)
     result = run_comparison(config, progress=progress_bar("demo"))
     out = write_report(result, args.out)
     heads, cells = summary_table(result.summary())
