@@ -160,3 +160,16 @@ def test_same_sightings_same_track():
         a.update(sighting(t[k], meas[k]))
         b.update(PersonSighting(t[k], np.r_[meas[k], 1.0], np.eye(3) * 0.05**2, np.array([1.0, 0, 0])))
     np.testing.assert_array_equal(a.state().position, b.state().position)
+
+
+def test_position_only_sightings_are_counted_apart_and_not_warned(caplog):
+    trk = PersonTrack()
+    for k in range(4):
+        trk.update(sighting(k * 0.5, (1 + 0.6 * k, 1), yaw=0.0))
+    s = sighting(2.0, (3.4, 1))
+    s.gaze = np.full(3, np.nan)
+    s.gaze_sigma_rad = float("inf")
+    with caplog.at_level("WARNING", logger="tmm_prob.human.tracking"):
+        assert trk.update(s) == "accepted"
+    assert trk.stats["position_only_gaze"] == 1 and trk.stats["repaired_gaze"] == 0
+    assert not [r for r in caplog.records if "gaze" in r.getMessage()]

@@ -192,12 +192,17 @@ def clean_sighting(
     sigma = sighting.gaze_sigma_rad
     sigma_ok = isinstance(sigma, (int, float, np.floating)) and math.isfinite(float(sigma)) and float(sigma) > 0
     if gaze.shape != (3,) or not np.all(np.isfinite(gaze)) or np.hypot(gaze[0], gaze[1]) < 1e-9 or not sigma_ok:
-        stats["repaired_gaze"] += 1
+        # perception's documented "position only" sighting: gaze all NaN, sigma infinite — expected, not a fault
+        position_only = gaze.shape == (3,) and bool(np.all(np.isnan(gaze))) and (
+            isinstance(sigma, (int, float, np.floating)) and math.isinf(float(sigma)))
+        stats["position_only_gaze" if position_only else "repaired_gaze"] += 1
         if fallback_gaze is not None:
             changes["gaze"], changes["gaze_sigma_rad"] = fallback_gaze[0].copy(), float(fallback_gaze[1])
         else:
             changes["gaze"], changes["gaze_sigma_rad"] = np.array([1.0, 0.0, 0.0]), math.pi
-        log.warning("sighting at t=%.3f: invalid gaze replaced (sigma %.2f rad)", t, changes["gaze_sigma_rad"])
+        (log.debug if position_only else log.warning)(
+            "sighting at t=%.3f: %s gaze replaced (sigma %.2f rad)", t,
+            "position-only" if position_only else "invalid", changes["gaze_sigma_rad"])
     else:
         changes["gaze"] = gaze / np.linalg.norm(gaze)
         changes["gaze_sigma_rad"] = float(sigma)
