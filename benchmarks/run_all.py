@@ -1,0 +1,108 @@
+"""Run every benchmark (or read their last results) and write the README's speed table.
+
+    python benchmarks/run_all.py              # run all four, then write the table
+    python benchmarks/run_all.py --from-results   # only rebuild the table from benchmarks/results/*.json
+    python benchmarks/run_all.py --quick      # smoke run (the test suite uses it), README untouched
+
+Each figure in the table is a median measured by the named script in one
+run; the table also records the machine's load when the figures were taken.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+NAMES = ("sim", "perception", "factor_graph", "human")
+
+
+def _load_module(name: str):
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", ROOT / "benchmarks" / f"bench_{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def table(results: dict[str, dict]) -> str:
+    """Markdown rows: what, figure, target, met?"""
+    rows = []
+
+    def add(what, value, target, ok, cmd):
+        rows.append(f"| {what} | {value} | {target} | {'yes' if ok else '**no**'} | `{cmd}` |")
+
+    s = results.get("sim")
+    if s:
+        r = s["render"]["block_px=2"]
+        add("render 320×240 RGB-D + instance ids, one thread", f"{r['median_ms_wall']:.1f} ms ({r['fps_wall']:.0f} frames/s)",
+            "≥ 100 frames/s per agent", r["fps_wall"] >= 100, "python benchmarks/bench_sim.py")
+        e = s["episode"]
+        add("simulate a 60 s ParentsAreOut episode at 10 Hz, both agents' frames",
+            f"{e['wall_s']:.1f} s wall ({e['cpu_s']:.1f} s CPU)", "< 20 s", e["wall_s"] < 20,
+            "python benchmarks/bench_sim.py")
+    p = results.get("perception")
+    if p:
+        for name, b in p["backends"].items():
+            add(f"perceive one frame, {name}", f"{b['median_ms_per_frame']:.1f} ms ({b['median_cpu_ms_per_frame']:.1f} ms CPU)",
+                f"≤ {p['target_ms_per_frame']:.0f} ms (soft)", b["median_ms_per_frame"] <= p["target_ms_per_frame"],
+                "python benchmarks/bench_perception.py")
+    f = results.get("factor_graph")
+    if f:
+        t = f["targets"]
+        add("factor graph update, 100 objects, ~10 detections", f"{f['update_100']['median_ms']:.2f} ms",
+            f"≤ {t['median_ms_100']:g} ms", f["update_100"]["median_ms"] <= t["median_ms_100"],
+            "python benchmarks/bench_factor_graph.py")
+        add("factor graph update, 1,000 objects", f"{f['update_1000']['median_ms']:.2f} ms",
+            f"≤ {t['median_ms_1000']:g} ms", f["update_1000"]["median_ms"] <= t["median_ms_1000"],
+            "python benchmarks/bench_factor_graph.py")
+        st = f["stream"]
+        add(f"1-hour CleanUp-like stream ({st['frames']} frames): RSS growth minute 5 → end",
+            f"{100 * st['rss_growth']:+.1f} % ({st['rss_checkpoint_mb']:.0f} → {st['rss_end_mb']:.0f} MB)",
+            f"< {100 * t['rss_growth']:.0f} %", st["rss_growth"] < t["rss_growth"], "python benchmarks/bench_factor_graph.py")
+        add("same stream: per-frame time trend", f"{st['trend_ms_per_minute']:+.4f} ms/minute (median {st['median_ms']:.2f} ms)",
+            "no upward trend", st["trend_ms_per_minute"] <= 0.01, "python benchmarks/bench_factor_graph.py")
+    h = results.get("human")
+    if h:
+        add("visibility weights, 200 samples × 500 objects, 400×400 grid", f"{h['weights_median_ms']:.1f} ms",
+            f"≤ {h['weights_target_ms']:g} ms", h["weights_median_ms"] <= h["weights_target_ms"],
+            "python benchmarks/bench_human.py")
+        add("person path across the 400×400 grid", f"{h['path_median_ms']:.1f} ms "
+            f"(length ≤ {h['path_length_ratio_to_exact']['max']:.3f} × optimum)", f"≤ {h['path_target_ms']:g} ms",
+            h["path_median_ms"] <= h["path_target_ms"], "python benchmarks/bench_human.py")
+    head = ["| what | median | target | met | command |", "|---|---|---|---|---|"]
+    return "\n".join(head + rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="smoke-run every benchmark; do not touch the README")
+    ap.add_argument("--from-results", action="store_true", help="only rebuild the README table")
+    ap.add_argument("--note", default="", help="text added under the table (e.g. the machine's load)")
+    args = ap.parse_args(argv)
+    out_dir = RESULTS / ("quick" if args.quick else "")
+    if not args.from_results:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for name in NAMES:
+            argv_b = ["--out", str(out_dir / f"bench_{name}.json")] + (["--quick"] if args.quick else [])
+            _load_module(name).main(argv_b)
+    results = {n: json.loads((out_dir / f"bench_{n}.json").read_text())
+               for n in NAMES if (out_dir / f"bench_{n}.json").exists()}
+    text = table(results)
+    print(text)
+    if not args.quick:
+        sys.path.insert(0, str(ROOT / "experiments"))
+        from _readme import replace_block
+
+        load = os.getloadavg()[0]
+        replace_block("benchmarks", text + "\n\n" + (args.note or f"Load average when the table was written: {load:.1f} "
+                      "(on 2 cores)."))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
