@@ -96,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ollama-model", default="qwen2.5:32b")
     p.add_argument("--styles", nargs="+", default=list(PROMPT_STYLES), choices=PROMPT_STYLES)
     p.add_argument("--out", default="results/assist_table")
+    p.add_argument("--readme-block", metavar="NAME", help="also write the comparison table into this README block")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if args.quick:
@@ -171,6 +172,14 @@ def main(argv: list[str] | None = None) -> int:
                "vocabulary": vocab_res.to_dict(), "embedding_threshold_all_activities": all_fit}
     (out / "results.json").write_text(json.dumps(payload, indent=1))
     print("\n".join(md))
+    if args.readme_block:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from _readme import replace_block
+
+        cmd = "python experiments/assist_table.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        replace_block(args.readme_block, "\n".join(md[2:5] + [
+            f"Produced by `{cmd.strip()}`; the per-activity breakdown is in `{out}/table.md`. "
+            "Paper rows are the published figures (`shared/data/activities.json`), not reruns."]))
     return 0
 
 
