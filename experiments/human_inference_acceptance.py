@@ -45,13 +45,12 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from tmm_prob.estimators.factor_graph import FactorGraphEstimator  # noqa: E402
+from tmm_prob.experiments import person_model  # noqa: E402
 from tmm_prob.human.deterministic import DeterministicHumanBelief  # noqa: E402
 from tmm_prob.human.inference import HumanBeliefInference, HumanInferenceParams  # noqa: E402
 from tmm_prob.human.trajectory import trajectory_from_poses  # noqa: E402
-from tmm_prob.human.visibility import class_ranges_for_camera, params_for_camera  # noqa: E402
 from tmm_prob.metrics import coverage, expected_smcc, smcc_per_object  # noqa: E402
 from tmm_prob.perception import GroundTruthPerception  # noqa: E402
-from tmm_prob.sim.household import object_models  # noqa: E402
 from tmm_prob.sim.simulator import SimParams, simulate  # noqa: E402
 from tmm_prob.world.geometry import yaw_of  # noqa: E402
 from tmm_prob.world.occupancy import OccupancyGrid  # noqa: E402
@@ -61,33 +60,17 @@ log = logging.getLogger("human_inference_acceptance")
 
 def sight_grid(household, resolution: float, tall_m: float = 1.5) -> OccupancyGrid:
     """Walls and the furniture at least ``tall_m`` high (low furniture blocks walking, not sight)."""
-    grid = household.occupancy_grid(resolution, furniture=False)
-    h, w = grid.shape
-    ix, iy = np.meshgrid(np.arange(w), np.arange(h))
-    centres = grid.cell_to_world(np.stack([ix, iy], axis=-1))
-    occ = grid.occupied.copy()
-    for f in household.furniture:
-        if f.size_m[2] < tall_m:
-            continue
-        poly = np.asarray(f.footprint(), dtype=float)[:, :2]
-        inside = np.ones((h, w), dtype=bool)
-        area = np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
-        for a, b in zip(poly, np.roll(poly, -1, axis=0)):
-            cross = (b[0] - a[0]) * (centres[..., 1] - a[1]) - (b[1] - a[1]) * (centres[..., 0] - a[0])
-            inside &= cross * np.sign(area) >= 0
-        occ |= inside
-    return OccupancyGrid(occ, grid.resolution, grid.origin, grid.unknown)
+    return household.occupancy_grid(resolution, min_height_m=tall_m)
 
 
 def class_ranges(camera, min_pixels: int) -> dict[str, float]:
     """Per class, the distance at which an object still covers ``min_pixels`` of the person's camera, metres."""
-    return class_ranges_for_camera(camera, {c: m["size_m"] for c, m in object_models().items()}, min_pixels)
+    return person_model(camera, min_pixels)[1]
 
 
 def person_params(camera, sim: SimParams, mode: str) -> HumanInferenceParams:
-    """The human-inference parameters matched to the simulated person's head camera (pitch -0.3 rad)."""
-    vis = params_for_camera(camera, pitch_deg=math.degrees(-0.3), range_m=6.0)
-    return HumanInferenceParams(trajectory_mode=mode, visibility=vis)
+    """The human-inference parameters matched to the simulated person's head camera (the experiments' person model)."""
+    return person_model(camera, sim.min_object_pixels, mode)[0]
 
 
 def _poses_between(steps, t0: float, t1: float):

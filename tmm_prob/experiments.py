@@ -67,6 +67,7 @@ __all__ = [
     "make_perception",
     "make_robot_estimator",
     "make_human_pipeline",
+    "person_model",
 ]
 
 logger = logging.getLogger(__name__)
