@@ -4,7 +4,7 @@ import sys
 import numpy as np
 import pytest
 
-from tmm_prob.belief import save_belief
+from tmm_prob.belief import load_belief, save_belief
 from tmm_prob.cli import COMMAND_MODULES, build_parser, main
 
 from .conftest import make_belief
@@ -59,9 +59,9 @@ def test_demo_compare_run_and_ablation_commands(tmp_path, capsys):
     assert "| factor_graph |" in out and "| deterministic |" in out
     for name in ("figure.png", "figure.pdf", "table.md", "summary.md", "summary.html", "beliefs/final_robot.json"):
         assert (tmp_path / "demo" / name).exists(), name
-    assert main(["belief", str(tmp_path / "demo" / "beliefs" / "final_robot.json"), "--object",
-                 "apple_0" if False else __import__("tmm_prob").load_belief(
-                     tmp_path / "demo" / "beliefs" / "final_robot.json").ids[0]]) == 0
+    robot_file = tmp_path / "demo" / "beliefs" / "final_robot.json"
+    first_id = load_belief(robot_file).ids[0]
+    assert main(["belief", str(robot_file), "--object", first_id]) == 0
     assert "cov [m^2]" in capsys.readouterr().out
     assert main(["run", "--estimator", "deterministic", "--duration", "1", "--out", str(tmp_path / "run")]) == 0
     assert (tmp_path / "run" / "frames.csv").exists()

@@ -141,7 +141,8 @@ class RunConfig:
     rate_hz : float
         Frames per second.
     metrics_every : int
-        Compute the costlier figures (coverage, NEES, expected SMCC) every this many frames (and at the last).
+        Compute the costlier figures (coverage, NEES, expected SMCC) every this many frames (and at the
+        last) — on scored frames only, so make it a multiple of ``curve_every``.
     curve_every : int
         Score the SMCC curves every this many frames (and at the last); 1 = every frame.
     expected_smcc_samples : int
@@ -612,6 +613,8 @@ def run_variants(
             t0 = time.perf_counter()
             results[key] = est.update(obs, t, sensor)
             robot_ms[key] = 1e3 * (time.perf_counter() - t0)
+        # the frames scored for the curves (and, every metrics_every of them, for calibration)
+        scored = (k % config.curve_every == 0) or k == n_steps - 1
         # human pipelines
         for v, h in humans.items():
             key = (v.estimator, v.detection)
@@ -642,7 +645,6 @@ def run_variants(
                 events[v].append({"t": t, "kind": "relocation", "object_id": oid})
             for oid in res.missing:
                 events[v].append({"t": t, "kind": "missing", "object_id": oid})
-            scored = (k % config.curve_every == 0) or k == n_steps - 1
             if scored:
                 f = frames[v]
                 f["t"].append(t)
