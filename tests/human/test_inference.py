@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -93,8 +95,9 @@ def test_mixture_point_estimate_is_the_heavier_place_never_an_average(walked):
     assert not b["mug_0"].components
     np.testing.assert_allclose(b["mug_0"].mean, OBJECTS["mug_0"][1])
     np.testing.assert_allclose(b["plate_0"].mean, OBJECTS["plate_0"][1], atol=1e-9)
-    # never in view: p_seen is exactly 0 and the slot is the old place alone
-    assert ps["plate_0"] == 0.0 and not b["plate_0"].components
+    # behind the person all along: only a far-fetched gaze hypothesis (turned around) reaches it, and the
+    # slot is the old place alone (alternatives below w_min are not carried)
+    assert ps["plate_0"] < 0.01 and not b["plate_0"].components
     assert smcc_per_object(prob.point_belief(), det.belief()) < 0.05
     assert all(o.cov is None for o in prob.point_belief().objects())
 
@@ -188,8 +191,11 @@ def test_observe_robot_marks_a_move(flat):
     inf.initialize(now)  # the person knows the current state: nothing moved
     assert inf.stats["initially_moved"] == 0
     inf.observe_robot(UpdateResult(t=0.1, relocated=["mug_1"]))
-    inf.on_sighting(sighting(0.2, (1.5, 2.0), yaw=np.pi))
+    # looking 18 degrees south of east, the mug (at 2, 0.4; bearing -73 degrees) is 5 degrees outside the
+    # edge of the view: possibly seen
+    inf.on_sighting(sighting(0.2, (1.5, 2.0), yaw=np.radians(-18.0)))
     assert inf.stats["moves_detected"] == 1
+    assert 0.05 < inf.p_seen()["mug_1"] < 0.5
     assert len(inf.belief()["mug_1"].components) == 2
 
 
@@ -228,3 +234,73 @@ def test_validation(flat):
     inf.initialize(_beliefs()[0])
     with pytest.raises(InputTypeError, match="result"):
         inf.observe_robot("relocated")
+
+
+def _stare(params, n=40):
+    """A person stands still for ``n`` sightings at 10 Hz looking east; a moved mug sits 8 degrees
+    outside the edge of the view (at the same distance throughout)."""
+    tidy = BeliefState([ObjectBelief("mug_0", "mug", np.array([1.0, 3.6, 0.9]), np.eye(3) * 0.05**2)], t=0.0)
+    yaw_edge = np.radians(50.0 + 8.0)  # fov 100 degrees: the edge is at 50
+    at = np.array([2.0 + 2.0 * np.cos(yaw_edge), 2.0 + 2.0 * np.sin(yaw_edge), 0.9])
+    robot = FactorGraphEstimator()
+    robot.initialize(BeliefState([ObjectBelief("mug_0", "mug", at, np.eye(3) * 0.03**2)], t=0.0))
+    return robot, tidy, [sighting(0.1 * k, (2.0, 2.0), yaw=0.0, gaze_sigma=0.05) for k in range(n)]
+
+
+def test_gaze_hypotheses_keep_consecutive_sightings_correlated(flat):
+    """Forty sightings of the same view are one look, not forty chances: with the gaze hypotheses the
+    object beyond the edge keeps about the probability of one look; treated as independent samples
+    it piles up to near certainty."""
+    ps = {}
+    for k_hyp in (0, 64):
+        params = dataclasses.replace(PARAMS, gaze_hypotheses=k_hyp, head_sigma_rad=0.2, gaze_tau_s=10.0)
+        robot, tidy, stare = _stare(params)
+        inf = HumanBeliefInference(robot, flat, params)
+        inf.initialize(tidy)
+        first = None
+        for s in stare:
+            inf.on_sighting(s)
+            first = inf.p_seen()["mug_0"] if first is None else first
+        ps[k_hyp] = (first, inf.p_seen()["mug_0"])
+    assert ps[0][1] > 0.9  # independent samples: certainty from repetition
+    assert 0.05 < ps[64][0] and ps[64][1] < 0.6  # one persistent look: well short of "more likely seen than not"
+    assert ps[64][1] < ps[0][1] - 0.3
+
+
+def test_same_seed_same_belief_and_the_seed_matters(walked, flat):
+    prob, _ = walked
+    again = HumanBeliefInference(_robot(), flat, PARAMS)
+    again.initialize(_beliefs()[0])
+    for s in _walk():
+        again.on_sighting(s)
+    assert again.p_seen() == prob.p_seen()
+    assert again.belief().to_dict() == prob.belief().to_dict()
+    # at the edge of the view the sampled hypotheses decide: another seed, another (close) value
+    edge = {}
+    for seed in (0, 0, 7):
+        robot, tidy, stare = _stare(PARAMS, n=10)
+        inf = HumanBeliefInference(robot, flat, dataclasses.replace(PARAMS, seed=seed, head_sigma_rad=0.2))
+        inf.initialize(tidy)
+        for s in stare:
+            inf.on_sighting(s)
+        edge.setdefault(seed, []).append(inf.p_seen()["mug_0"])
+    assert edge[0][0] == edge[0][1] and 0.0 < edge[0][0] < 1.0
+    assert edge[7][0] != edge[0][0] and abs(edge[7][0] - edge[0][0]) < 0.3
+
+
+@pytest.mark.parametrize("kwargs, match", [({"gaze_hypotheses": 3}, "gaze_hypotheses"),
+                                           ({"gaze_hypotheses": -2}, "gaze_hypotheses"),
+                                           ({"gaze_tau_s": 0.0}, "gaze_tau_s"),
+                                           ({"seed": -1}, "seed")])
+def test_gaze_hypothesis_params_are_validated(kwargs, match):
+    with pytest.raises(ValidationError, match=match):
+        HumanInferenceParams(**kwargs)
+
+
+def test_ground_truth_poses_get_no_head_spread(flat):
+    """``head_sigma_rad`` models where the eyes point about a torso or path heading; given poses are the eyes'."""
+    inf = HumanBeliefInference(_robot(), flat, dataclasses.replace(PARAMS, head_sigma_rad=0.5))
+    traj = trajectory_from_poses([0.1, 0.2], [[1.0, 2.0, 1.6], [1.2, 2.0, 1.6]], [0.0, 0.0], heading_sigma_rad=0.05)
+    np.testing.assert_allclose(inf._view_sigma(traj), 0.05)
+    astar_like = dataclasses.replace(traj, mode="astar")
+    np.testing.assert_allclose(inf._view_sigma(astar_like), np.hypot(0.05, 0.5))

@@ -171,3 +171,23 @@ def test_params_and_ranges_for_a_camera():
     assert r["sofa"] > 10 * r["mug"]
     with pytest.raises(ValidationError, match="min_pixels"):
         class_ranges_for_camera(cam, {}, min_pixels=0)
+
+
+def test_view_factors_times_the_window_is_the_graded_weight(model):
+    """The heading-free factors with the field-of-view window at zero offset give :meth:`weights`
+    (up to the ``min_weight`` cut), and an offset turns the view."""
+    rng = np.random.default_rng(3)
+    eyes = np.column_stack([rng.uniform(0.3, 7.7, 25), rng.uniform(0.3, 3.7, 25), np.full(25, 1.6)])
+    headings = rng.uniform(-np.pi, np.pi, 25)
+    sig = rng.uniform(0.0, 0.6, 25)
+    objects = np.column_stack([rng.uniform(0.2, 7.8, 30), rng.uniform(0.2, 3.8, 30), rng.uniform(0, 1.5, 30)])
+    f = model.view_factors(eyes, headings, objects)
+    rebuilt = np.zeros((25, 30))
+    rebuilt[f.pose, f.obj] = f.other * model.fov_window(f.bearing, sig[f.pose])
+    w = model.weights(eyes, headings, objects, sig)
+    np.testing.assert_allclose(rebuilt, w, atol=model.params.min_weight)
+    assert len(f) and np.all((f.other > 0) & (f.other <= 1))
+    # a view offset of 0.4 rad is the same as turning every heading by 0.4 rad
+    turned = np.zeros((25, 30))
+    turned[f.pose, f.obj] = f.other * model.fov_window(f.bearing - 0.4, sig[f.pose])
+    np.testing.assert_allclose(turned, model.weights(eyes, headings + 0.4, objects, sig), atol=model.params.min_weight)

@@ -9,17 +9,28 @@ The pipeline (DESIGN section 5), run on every sighting of the person:
    filtered positions, time-parameterised (:mod:`~tmm_prob.human.trajectory`);
    ``"ground_truth"`` — the poses the caller passes (the ablation's upper bound);
    ``"none"`` — only the sighting pose;
-3. graded visibility weights ``w[sample, object]`` of every object of
-   ``β_robot`` (:mod:`~tmm_prob.human.visibility`), corrected for the time
-   each sample stands for: ``w_eff = 1 - (1 - w) ** (dwell / glance_s)`` (a
-   sample of ``glance_s`` seconds is one chance to notice the object);
-4. per object the probability that the person noticed it in the interval,
-   ``q = 1 - Π_samples (1 - w_eff)``, and since it last moved,
-   ``p_seen = 1 - Π_intervals (1 - q)``;
+3. graded visibility weights ``v`` of every object of ``β_robot``
+   (:mod:`~tmm_prob.human.visibility`: field of view x range x occlusion) under
+   each of ``K`` *gaze hypotheses* — sampled histories of where the eyes
+   point relative to the inferred heading: a unit Ornstein-Uhlenbeck process
+   (time constant ``gaze_tau_s``, carried on from sighting to sighting, in
+   antithetic pairs) scaled by the pose's view uncertainty (the path's heading
+   uncertainty and ``head_sigma_rad``: people look around), corrected for the
+   time each sample stands for: ``v_eff = 1 - (1 - v) ** (dwell / glance_s)``;
+4. per object the probability that the person noticed it since it last moved,
+   ``p_seen = 1 - E_k[Π_samples (1 - v_eff)]`` — DESIGN's ``1 - Π(1 - w)``
+   within each hypothesis, averaged over them.  Consecutive samples are not
+   independent chances: a person whose head is turned away at one sample is
+   probably still turned away 0.1 s later, and treating the samples as
+   independent (``gaze_hypotheses=0``: the marginal weights ``w = E_k[v]``
+   multiplied) lets an object near the edge of the view pile up certainty
+   from many sightings.  ``q``, the same probability for the samples since the
+   previous sighting, weights that interval's pseudo-observations;
 5. a :class:`~tmm_prob.estimators.factor_graph.FactorGraphEstimator` — the same
    class as the robot's — is fed world-frame pseudo-observations: every object
    with ``q >= w_min`` at its ``β_robot`` mean with covariance
    ``Σ_robot + Σ_perception / q`` (``Σ_perception = perception_sigma_m² I``).
+   The hypotheses are seeded (``seed``): the same inputs give the same beliefs.
    A pseudo-observation comes from one known object, so the human estimator
    associates by object (each object is its own association class): it only
    decides match (fuse) or relocation (the person saw the object somewhere new).
@@ -103,10 +114,21 @@ class HumanInferenceParams:
         1-sigma given to the person's initial belief of objects without a covariance, metres.
     head_sigma_rad : float
         Spread of where the eyes point about the measured (torso) gaze and the path heading, radians:
-        added in quadrature to every pose's heading uncertainty (people look around).
+        added in quadrature to every pose's heading uncertainty (people look around); not to
+        ``ground_truth`` poses, which are where the eyes pointed.
     w_sure : float
         A sample weight at least this high counts as "seen now" for the most probable belief set
         (see :meth:`HumanBeliefInference.belief`), whatever the object's ``p_seen`` before.
+    gaze_hypotheses : int
+        Number of sampled histories of where the eyes point (an even number; 0 treats every
+        sample's weight as an independent chance — see the module docstring).
+    gaze_tau_s : float
+        Correlation time of the view offset of a gaze hypothesis, seconds.
+    range_log_sigma : float
+        Spread (log scale) of how far a person notices objects: each gaze hypothesis scales the
+        visibility ranges by ``exp(range_log_sigma * z)``, ``z ~ N(0, 1)``, for the whole stream.
+    seed : int
+        Seed of the gaze hypotheses (the same seed gives the same beliefs).
     """
 
     trajectory_mode: str = "astar"
@@ -119,8 +141,12 @@ class HumanInferenceParams:
     moved_threshold_m: float = 0.3
     max_history_samples: int = 20000
     initial_sigma_m: float = 0.05
-    head_sigma_rad: float = 0.35
+    head_sigma_rad: float = 0.1
     w_sure: float = 0.4
+    gaze_hypotheses: int = 64
+    gaze_tau_s: float = 10.0
+    range_log_sigma: float = 0.0
+    seed: int = 0
 
     def __post_init__(self) -> None:
         if self.trajectory_mode not in TRAJECTORY_MODES:
@@ -131,13 +157,19 @@ class HumanInferenceParams:
         p = check_probability(self.w_min, "w_min")
         if p == 0.0:
             raise ValidationError(f"w_min must be in (0, 1], got {self.w_min!r}")
-        for name in ("perception_sigma_m", "glance_s", "moved_threshold_m", "initial_sigma_m"):
+        for name in ("perception_sigma_m", "glance_s", "moved_threshold_m", "initial_sigma_m", "gaze_tau_s"):
             check_positive(getattr(self, name), name)
         check_positive(self.head_sigma_rad, "head_sigma_rad", allow_zero=True)
+        check_positive(self.range_log_sigma, "range_log_sigma", allow_zero=True)
         check_probability(self.w_sure, "w_sure")
         v = self.max_history_samples
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise ValidationError(f"max_history_samples must be an integer >= 1, got {v!r}")
+        v = self.gaze_hypotheses
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0 or v % 2:
+            raise ValidationError(f"gaze_hypotheses must be an even integer >= 0, got {v!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ValidationError(f"seed must be an integer >= 0, got {self.seed!r}")
 
 
 def human_factor_graph_params(initial_sigma_m: float = 0.05) -> Any:
@@ -222,7 +254,6 @@ class SightingPipeline:
         self._ref = robot.positions().copy()  # β_robot mean at the last move of each object
         self._moved = np.zeros(n, dtype=bool)
         self._move_t = np.full(n, -np.inf)
-        self._log_unseen = np.zeros(n)  # log Π (1 - w) since the last move (or since the start)
         self._robot_last_seen = np.array([np.nan if robot[i].last_seen is None else robot[i].last_seen
                                           for i in self.ids])
         person = person_initial
@@ -234,8 +265,6 @@ class SightingPipeline:
         self._moved[:] = d > self.params.moved_threshold_m
         self._move_t[self._moved] = person_initial.t if person_initial.t is not None else -np.inf
         self._range = np.array([self.class_range_m.get(c, self.params.visibility.range_m) for c in self.cls])
-        self._hist: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-        self._hist_n = 0
         self._pending_relocations: set[str] = set()
         self._prev = None
         self._prev_state = None
@@ -343,33 +372,6 @@ class SightingPipeline:
             self._process(None, pos, cov, missing, moved, s.t)
         return verdict
 
-    def _weights(self, traj: Trajectory, pos: np.ndarray, missing: np.ndarray, which: np.ndarray | None = None
-                 ) -> np.ndarray:
-        """Dwell-corrected graded weights (N, M) of the objects ``which`` (all by default); 0 where missing."""
-        sigma = np.hypot(traj.heading_sigma, self.params.head_sigma_rad)
-        ranges = self._range if which is None else self._range[which]
-        w = self.visibility.weights(traj.eyes, traj.headings, pos, sigma, object_range_m=ranges)
-        expo = np.maximum(traj.dwell_s, 0.0) / self.params.glance_s
-        w = 1.0 - np.power(1.0 - np.clip(w, 0.0, 1.0 - 1e-12), expo[:, None])
-        w[:, missing] = 0.0
-        return w
-
-    def _remember(self, traj: Trajectory) -> None:
-        self._hist.append((traj.times, traj.eyes, traj.headings, traj.heading_sigma, traj.dwell_s))
-        self._hist_n += len(traj)
-        while self._hist_n > self.params.max_history_samples and len(self._hist) > 1:
-            self._hist_n -= len(self._hist.pop(0)[0])
-
-    def _history_since(self, t: float) -> Trajectory | None:
-        parts = [h for h in self._hist if h[0][-1] > t]
-        if not parts:
-            return None
-        times, eyes, heads, sig, dwell = (np.concatenate([p[i] for p in parts]) for i in range(5))
-        keep = times > t
-        if not keep.any():
-            return None
-        return Trajectory(times[keep], eyes[keep], heads[keep], sig[keep], dwell[keep], True, "history")
-
     def _process(self, traj, pos, cov, missing, moved, t) -> None:
         raise NotImplementedError
 
@@ -446,6 +448,111 @@ class HumanBeliefInference(SightingPipeline):
         self._slot_prev_mean = self._old_mean.copy()  # ... and held _slot_prev_* before that
         self._slot_prev_cov = self._old_cov.copy()
         self._t = person_initial.t
+        self._n_hyp = self.params.gaze_hypotheses
+        self._rng = np.random.default_rng(self.params.seed)
+        half = self._n_hyp // 2
+        e = self._rng.standard_normal(half)
+        self._u = np.concatenate([e, -e])  # the hypotheses' unit view offsets (stationary start)
+        z = self._rng.standard_normal(half)
+        self._range_scale = np.exp(self.params.range_log_sigma * np.concatenate([z, -z]))  # per hypothesis
+        self._u_t: float | None = None
+        # log Π (1 - v) since the object's last move (or since the start), per gaze hypothesis
+        self._log_unseen = np.zeros((max(self._n_hyp, 1), n))
+        self._hist: list[tuple[Trajectory, np.ndarray | None]] = []
+        self._hist_n = 0
+
+    # ------------------------------------------------------------------ where the person looked
+    def _offsets(self, traj: Trajectory) -> np.ndarray | None:
+        """View offsets (K, N) of the gaze hypotheses at the samples of ``traj``, radians (None: independent samples).
+
+        Each hypothesis is a unit Ornstein-Uhlenbeck process ``u_k(t)`` (time constant ``gaze_tau_s``,
+        carried on from the previous trajectory), scaled by the sample's view-direction uncertainty;
+        the hypotheses come in antithetic pairs (``u`` and ``-u``).
+        """
+        if self._n_hyp == 0:
+            return None
+        half = self._n_hyp // 2
+        sigma = self._view_sigma(traj)
+        out = np.empty((self._n_hyp, len(traj)))
+        u, t_prev = self._u, self._u_t
+        for i, t_i in enumerate(traj.times):
+            rho = 0.0 if t_prev is None else float(np.exp(-max(float(t_i) - t_prev, 0.0) / self.params.gaze_tau_s))
+            e = self._rng.standard_normal(half)
+            u = rho * u + np.sqrt(1.0 - rho**2) * np.concatenate([e, -e])
+            t_prev = float(t_i) if t_prev is None else max(t_prev, float(t_i))
+            out[:, i] = u * sigma[i]
+        self._u, self._u_t = u, t_prev
+        return out
+
+    def _view_sigma(self, traj: Trajectory) -> np.ndarray:
+        """Per sample, the uncertainty of where the eyes point: the trajectory's heading uncertainty and,
+        unless the poses are the eyes' own (``ground_truth``), ``head_sigma_rad`` in quadrature."""
+        head = 0.0 if traj.mode == "ground_truth" else self.params.head_sigma_rad
+        return np.hypot(traj.heading_sigma, head)
+
+    def _unseen_terms(self, traj: Trajectory, offsets: np.ndarray | None, pos: np.ndarray, missing: np.ndarray,
+                      which: np.ndarray | None = None):
+        """``log(1 - v)`` per gaze hypothesis of every pose x object pair that could be in view.
+
+        ``v`` is the graded visibility under the hypothesis (its view offset applied; with no
+        hypotheses the marginal weight of :meth:`VisibilityModel.weights`), corrected for the time
+        each sample stands for: ``v_eff = 1 - (1 - v) ** (dwell / glance_s)``.
+
+        Returns
+        -------
+        pose, obj : ndarray of int, shape (P,)
+            The pairs, sorted by object then pose (``obj`` indexes ``self.ids``).
+        log_unseen : ndarray, shape (K, P)
+            ``log(1 - v_eff)`` (K = 1 without hypotheses).
+        w : ndarray, shape (P,)
+            The marginal ``v_eff`` over the hypotheses.
+        """
+        objs = np.flatnonzero(~missing) if which is None else np.asarray(which)[~missing[which]]
+        sigma = self._view_sigma(traj)
+        if offsets is None:
+            f = self.visibility.view_factors(traj.eyes, traj.headings, pos[objs], self._range[objs])
+        else:
+            reach = min(np.pi, float(np.abs(offsets).max(initial=0.0)))
+            f = self.visibility.view_factors(traj.eyes, traj.headings, pos[objs], self._range[objs],
+                                             max_offset_rad=reach, max_range_scale=float(self._range_scale.max()))
+        order = np.lexsort((f.pose, f.obj))
+        pose, obj = f.pose[order], objs[f.obj[order]]
+        if offsets is None:
+            v = (f.other[order] * self.visibility.fov_window(f.bearing[order], sigma[pose]))[None, :]
+            v = np.where(v >= self.visibility.params.min_weight, v, 0.0)  # as in VisibilityModel.weights
+        else:
+            # under one hypothesis the view is sharp: in the field of view and within the object's range
+            # (scaled by the hypothesis' acuity) or not; the elevation and the soft shadow stay graded
+            half = np.radians(self.visibility.params.fov_deg) / 2.0
+            bearing = f.bearing[order][None, :] - offsets[:, pose]
+            inside = np.abs((bearing + np.pi) % (2.0 * np.pi) - np.pi) <= half
+            inside &= f.dist[order][None, :] <= f.range_m[order][None, :] * self._range_scale[:, None]
+            v = np.where(inside, f.f_rest[order][None, :], 0.0)
+        expo = np.maximum(traj.dwell_s[pose], 0.0) / self.params.glance_s
+        v_eff = -np.expm1(expo[None, :] * np.log1p(-np.clip(v, 0.0, 1.0 - 1e-12)))
+        return pose, obj, np.log1p(-np.clip(v_eff, 0.0, 1.0 - 1e-12)), v_eff.mean(axis=0)
+
+    def _remember(self, traj: Trajectory, offsets: np.ndarray | None) -> None:
+        self._hist.append((traj, offsets))
+        self._hist_n += len(traj)
+        while self._hist_n > self.params.max_history_samples and len(self._hist) > 1:
+            self._hist_n -= len(self._hist.pop(0)[0])
+
+    def _history_since(self, t: float) -> tuple[Trajectory, np.ndarray | None] | None:
+        parts = [h for h in self._hist if h[0].times[-1] > t]
+        if not parts:
+            return None
+        cat = [np.concatenate([getattr(tr, a) for tr, _ in parts]) for a in
+               ("times", "eyes", "headings", "heading_sigma", "dwell_s")]
+        keep = cat[0] > t
+        modes = {tr.mode for tr, _ in parts}
+        hist = Trajectory(*(c[keep] for c in cat), True, modes.pop() if len(modes) == 1 else "history")
+        offsets = None if parts[0][1] is None else np.concatenate([o for _, o in parts], axis=1)[:, keep]
+        return hist, offsets
+
+    def _p_seen_array(self) -> np.ndarray:
+        """``p_seen`` per object: ``1 - E_k[Π (1 - v)]`` over the gaze hypotheses."""
+        return np.clip(-np.expm1(self._log_unseen), 0.0, 1.0).mean(axis=0) + 0.0  # + 0.0: no negative zero
 
     def _process(self, traj, pos, cov, missing, moved, t) -> None:
         p = self.params
@@ -457,53 +564,76 @@ class HumanBeliefInference(SightingPipeline):
             self._moved[moved] = True
             self._move_t[moved] = t
             self._ref[moved] = pos[moved]
-            self._log_unseen[moved] = 0.0
+            self._log_unseen[:, moved] = 0.0
             # the robot may have discovered the move late: replay the samples since it last saw the object
             for k in moved:
                 since = self._robot_last_seen[k]
-                hist = self._history_since(-np.inf if np.isnan(since) else float(since))
-                if hist is not None:
-                    w = self._weights(hist, pos[k : k + 1], missing[k : k + 1], np.array([k]))[:, 0]
-                    self._log_unseen[k] = float(np.log1p(-np.clip(w, 0.0, 1.0 - 1e-12)).sum())
+                found = self._history_since(-np.inf if np.isnan(since) else float(since))
+                if found is not None:
+                    _, _, lg, _ = self._unseen_terms(found[0], found[1], pos, missing, np.array([k]))
+                    self._log_unseen[:, k] = lg.sum(axis=1)
                     self.stats["retroactive_p_seen"] += 1
+            # a late-discovered move the person probably saw: their own update, now
+            ps = self._p_seen_array()
+            late = np.asarray(moved)[(ps[moved] > 0.5) & ~missing[moved]]
+            if len(late):
+                self._person_update(late, pos, float(t))
         self._robot_last_seen = np.where(np.isnan(self._robot_last_seen_now), self._robot_last_seen,
                                          self._robot_last_seen_now)
         obs: list[Observation] = []
+        sp2 = p.perception_sigma_m**2
         if traj is not None:
-            w = self._weights(traj, pos, missing)
-            log_unseen_interval = np.log1p(-np.clip(w, 0.0, 1.0 - 1e-12)).sum(axis=0)
-            self._log_unseen += log_unseen_interval
-            q = -np.expm1(log_unseen_interval)
-            self._remember(traj)
-            sp2 = p.perception_sigma_m**2
-            for k in np.flatnonzero((q >= p.w_min) & ~missing):
-                obs.append(Observation(self.ids[k], pos[k].copy(), cov[k] + np.eye(3) * sp2 / q[k], float(q[k]), t))
+            offsets = self._offsets(traj)
+            pose, obj, lg, w = self._unseen_terms(traj, offsets, pos, missing)
+            self._remember(traj, offsets)
+            # per hypothesis, the running sum of log(1 - v) of each object over its samples (pairs are
+            # sorted by object, then pose): the interval's total is the group's last entry
+            csum = np.cumsum(lg, axis=1)
+            first = np.r_[True, obj[1:] != obj[:-1]] if len(obj) else np.zeros(0, dtype=bool)
+            starts = np.flatnonzero(first)
+            base = np.repeat(csum[:, starts] - lg[:, starts], np.diff(np.r_[starts, len(obj)]), axis=1)
+            run = csum - base
+            last = np.r_[starts[1:] - 1, len(obj) - 1] if len(obj) else starts
+            groups = obj[starts]
+            log_before = self._log_unseen[:, obj].copy()
+            self._log_unseen[:, groups] += run[:, last]
+            q = -np.expm1(run[:, last])  # (K, G): the probability of noticing the object in this interval
+            q = q.mean(axis=0)
+            for g, k in enumerate(groups):
+                if q[g] >= p.w_min:
+                    obs.append(Observation(self.ids[k], pos[k].copy(), cov[k] + np.eye(3) * sp2 / q[g], float(q[g]), t))
         if obs or len(moved):
             self.estimator.update(obs, t)
             self.stats["pseudo_observations"] += len(obs)
-        if traj is not None:
+        if traj is not None and len(obj):
             # the person's own update runs sample by sample, in time order (as a person sees): at each
             # sample the objects probably in view (w >= w_min) that were by then more likely seen than not
-            log_before = self._log_unseen - log_unseen_interval
-            p_cum = -np.expm1(log_before[None, :] + np.cumsum(np.log1p(-np.clip(w, 0.0, 1.0 - 1e-12)), axis=0))
-            likely_at = ((w >= p.w_min) & (p_cum > 0.5) | (w >= p.w_sure)) & ~missing[None, :]
-            index = {oid: k for k, oid in enumerate(self.ids)}
-            for i in np.flatnonzero(likely_at.any(axis=1)):
-                likely = np.flatnonzero(likely_at[i])
-                t_i = float(traj.times[i])
-                before = self._mode.belief().positions(self.ids)
-                res = self._mode.update([Observation(self.cls[k], pos[k].copy(), np.eye(3) * sp2, 1.0, t_i)
-                                         for k in likely], t_i)
-                for j, (slot_id, kind) in zip(likely, res.assignments):
-                    if kind != "match":
-                        continue
-                    k = index[slot_id]
-                    if self._source[k] != j:
-                        if np.linalg.norm(before[k] - pos[j]) > p.moved_threshold_m:
-                            self._slot_prev_mean[k] = before[k]
-                            self._slot_prev_cov[k] = self._slot_cov(k)
-                        self._source[k] = j
+            p_cum = -np.expm1(log_before + run).mean(axis=0)
+            likely = ((w >= p.w_min) & (p_cum > 0.5)) | (w >= p.w_sure)
+            pose_l, obj_l = pose[likely], obj[likely]
+            by_time = np.argsort(pose_l, kind="stable")
+            pose_l, obj_l = pose_l[by_time], obj_l[by_time]
+            for i in np.unique(pose_l):
+                self._person_update(obj_l[pose_l == i], pos, float(traj.times[i]))
         self._t = t
+
+    def _person_update(self, seen_now: np.ndarray, pos: np.ndarray, t_i: float) -> None:
+        """The person's own update (Algorithm 1) with the objects ``seen_now`` at their ``β_robot`` places."""
+        p = self.params
+        sp2 = p.perception_sigma_m**2
+        index = {oid: k for k, oid in enumerate(self.ids)}
+        before = self._mode.belief().positions(self.ids)
+        res = self._mode.update([Observation(self.cls[k], pos[k].copy(), np.eye(3) * sp2, 1.0, t_i)
+                                 for k in seen_now], t_i)
+        for j, (slot_id, kind) in zip(seen_now, res.assignments):
+            if kind != "match":
+                continue
+            k = index[slot_id]
+            if self._source[k] != j:
+                if np.linalg.norm(before[k] - pos[j]) > p.moved_threshold_m:
+                    self._slot_prev_mean[k] = before[k]
+                    self._slot_prev_cov[k] = self._slot_cov(k)
+                self._source[k] = j
 
     def _slot_cov(self, k: int) -> np.ndarray:
         """Covariance of what slot ``k`` holds now (its source's new place, or its previous place)."""
@@ -537,7 +667,7 @@ class HumanBeliefInference(SightingPipeline):
     def p_seen(self) -> dict[str, float]:
         """Per object: probability that the person has seen it since it last moved (since the start if it never did)."""
         self._require()
-        ps = np.clip(-np.expm1(self._log_unseen), 0.0, 1.0) + 0.0  # + 0.0: no negative zero
+        ps = self._p_seen_array()
         return {oid: float(ps[k]) for k, oid in enumerate(self.ids)}
 
     def point_belief(self) -> BeliefState:
@@ -556,7 +686,7 @@ class HumanBeliefInference(SightingPipeline):
         likely seen than not (``p_seen > 0.5``) while they were probably in view.  A slot that took
         object ``j``'s new place is the mixture (new place: ``p_seen_j``; the slot's previous place:
         ``1 - p_seen_j``).  An object ``j`` that moved and was possibly but not probably seen
-        (``0 < p_seen_j <= 0.5``) adds its new place with ``p_seen_j`` to the slot of its class
+        (``w_min <= p_seen_j <= 0.5``) adds its new place with ``p_seen_j`` to the slot of its class
         nearest to that place.  ``mean``/``cov`` are the heavier component — never an average of
         two places; ``components`` the whole mixture; ``p_seen`` that of the object with the slot's id
         (:meth:`p_seen` is per physical object).
@@ -565,7 +695,7 @@ class HumanBeliefInference(SightingPipeline):
         mode = self._mode.belief()
         fg = self.estimator.belief()
         robot = self.robot.belief()
-        ps = np.clip(-np.expm1(self._log_unseen), 0.0, 1.0) + 0.0
+        ps = self._p_seen_array()
         n = len(self.ids)
         comps: list[list[GaussianComponent]] = []
         for k in range(n):
@@ -581,7 +711,8 @@ class HumanBeliefInference(SightingPipeline):
                 comps.append([GaussianComponent(1.0, self._slot_prev_mean[k], self._slot_prev_cov[k])])
         # possibly-seen moved objects: an alternative for the nearest single-component slot of their class
         sources = set(int(j) for j in self._source if j >= 0)
-        cand = [j for j in np.argsort(-ps) if self._moved[j] and 0.0 < ps[j] <= 0.5 and j not in sources]
+        cand = [j for j in np.argsort(-ps) if self._moved[j] and self.params.w_min <= ps[j] <= 0.5
+                and j not in sources]
         for j in cand:
             m, c = self._new_place(j, fg, robot)
             slots = [k for k in range(n) if self.cls[k] == self.cls[j] and len(comps[k]) == 1]

@@ -50,7 +50,7 @@ from ..errors import InputTypeError, ValidationError
 from ..validation import check_array, check_positive
 from ..world.occupancy import OccupancyGrid
 
-__all__ = ["VisibilityParams", "VisibilityModel", "visibility_weights", "binary_visibility", "params_for_camera",
+__all__ = ["VisibilityParams", "VisibilityModel", "ViewFactors", "visibility_weights", "binary_visibility", "params_for_camera",
            "class_ranges_for_camera"]
 
 
@@ -112,6 +112,46 @@ class VisibilityParams:
             raise ValidationError(f"ray_step_cells must be in (0, 1], got {step!r}")
         if not np.isfinite(self.pitch_deg) or abs(self.pitch_deg) > 90.0:
             raise ValidationError(f"pitch_deg must be in [-90, 90], got {self.pitch_deg!r}")
+
+
+@dataclass(frozen=True)
+class ViewFactors:
+    """Pose x object pairs that could be in view, with everything but the horizontal field of view.
+
+    Attributes
+    ----------
+    pose, obj : ndarray of int, shape (P,)
+        Pose (sample) and object index of each pair.
+    bearing : ndarray, shape (P,)
+        Bearing of the object relative to the pose's heading, radians in [-pi, pi].
+    dist : ndarray, shape (P,)
+        Eye-to-object distance, metres.
+    range_m : ndarray, shape (P,)
+        The object's visibility range, metres.
+    f_range : ndarray, shape (P,)
+        The range factor of :meth:`VisibilityModel.weights`.
+    f_rest : ndarray, shape (P,)
+        Elevation x occlusion factor, in (0, 1].
+    n_poses, n_objects : int
+    """
+
+    pose: np.ndarray
+    obj: np.ndarray
+    bearing: np.ndarray
+    dist: np.ndarray
+    range_m: np.ndarray
+    f_range: np.ndarray
+    f_rest: np.ndarray
+    n_poses: int
+    n_objects: int
+
+    @property
+    def other(self) -> np.ndarray:
+        """Range x elevation x occlusion: :meth:`VisibilityModel.weights` without the horizontal view."""
+        return self.f_range * self.f_rest
+
+    def __len__(self) -> int:
+        return len(self.pose)
 
 
 def _soft_window(delta: np.ndarray, half: float, sigma: np.ndarray | float, wrap: bool) -> np.ndarray:
@@ -263,6 +303,66 @@ class VisibilityModel:
             k_i, k_j = ii[keep], jj[keep]
             out[cand[keep]] = w[keep] * self._trace(eyes[k_i, :2], objects[k_j, :2], graded=True)
         return out.reshape(n, m)
+
+    def view_factors(
+        self, eyes: np.ndarray, headings: np.ndarray, objects: np.ndarray, object_range_m: np.ndarray | None = None,
+        max_offset_rad: float = np.pi, max_range_scale: float = 1.0,
+    ) -> ViewFactors:
+        """The heading-free parts of :meth:`weights`, per candidate pose x object pair.
+
+        For a view direction ``headings + offset`` the weight of a pair is
+        ``other * fov_window(bearing - offset, sigma)`` (see :meth:`fov_window`), which
+        with ``offset = 0`` is :meth:`weights`.  Pairs are kept whose elevation factor is
+        at least ``min_weight``, whose distance is within ``max_range_scale`` times the
+        object's range (plus five falloff widths) and whose bearing is within
+        ``fov_deg / 2 + max_offset_rad`` of the heading; only those are ray cast.
+
+        Parameters
+        ----------
+        eyes, headings, objects, object_range_m
+            As in :meth:`weights`.
+        max_offset_rad : float
+            Largest view offset the caller will apply, radians (``pi``: every bearing).
+        max_range_scale : float
+            Largest factor the caller will apply to the ranges.
+
+        Returns
+        -------
+        ViewFactors
+        """
+        eyes, headings, objects, _ = self._check(eyes, headings, objects, None)
+        max_offset_rad = check_positive(max_offset_rad, "max_offset_rad", allow_zero=True)
+        max_range_scale = check_positive(max_range_scale, "max_range_scale")
+        p = self.params
+        n, m = len(eyes), len(objects)
+        if n == 0 or m == 0:
+            e_i, e_f = np.zeros(0, dtype=np.int64), np.zeros(0)
+            return ViewFactors(e_i, e_i, e_f, e_f, e_f, e_f, e_f, n, m)
+        ranges = self._ranges(object_range_m, m)
+        slack = 5 * p.range_falloff_m
+        cand, ii, jj, dist, bearing, elevation = self._pairs(eyes, headings, objects,
+                                                             float(ranges.max()) * max_range_scale + slack)
+        vert = _soft_window(elevation - np.radians(p.pitch_deg), np.radians(p.vfov_deg) / 2.0,
+                            np.radians(p.vfov_falloff_deg), wrap=False)
+        reach = np.radians(p.fov_deg) / 2.0 + max_offset_rad + 5.0 * np.radians(p.fov_falloff_deg)
+        keep = np.nonzero((vert >= max(p.min_weight, 1e-12)) & (np.abs(bearing) <= reach)
+                          & (dist <= ranges[jj] * max_range_scale + slack))[0]
+        ii, jj, bearing, dist, vert = ii[keep], jj[keep], bearing[keep], dist[keep], vert[keep]
+        if len(keep):
+            vert = vert * self._trace(eyes[ii, :2], objects[jj, :2], graded=True)
+        seen = np.nonzero(vert > 0.0)[0]
+        ii, jj, dist = ii[seen], jj[seen], dist[seen]
+        r = ranges[jj]
+        return ViewFactors(ii, jj, bearing[seen], dist, r, ndtr((r - dist) / p.range_falloff_m), vert[seen], n, m)
+
+    def fov_window(self, bearing: np.ndarray, sigma: np.ndarray | float = 0.0) -> np.ndarray:
+        """The horizontal field-of-view factor of :meth:`weights` for bearings relative to the view direction.
+
+        ``sigma`` (radians) is the view-direction uncertainty, added in quadrature to ``fov_falloff_deg``.
+        """
+        p = self.params
+        sig = np.sqrt(np.asarray(sigma, dtype=float) ** 2 + np.radians(p.fov_falloff_deg) ** 2)
+        return _soft_window(_wrap(np.asarray(bearing, dtype=float)), np.radians(p.fov_deg) / 2.0, sig, wrap=True)
 
     def visible(self, eyes: np.ndarray, headings: np.ndarray, objects: np.ndarray,
                 object_range_m: np.ndarray | None = None) -> np.ndarray:
