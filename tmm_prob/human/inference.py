@@ -144,7 +144,7 @@ class HumanInferenceParams:
     head_sigma_rad: float = 0.1
     w_sure: float = 0.4
     gaze_hypotheses: int = 64
-    gaze_tau_s: float = 10.0
+    gaze_tau_s: float = 30.0
     range_log_sigma: float = 0.0
     seed: int = 0
 
@@ -521,13 +521,14 @@ class HumanBeliefInference(SightingPipeline):
             v = (f.other[order] * self.visibility.fov_window(f.bearing[order], sigma[pose]))[None, :]
             v = np.where(v >= self.visibility.params.min_weight, v, 0.0)  # as in VisibilityModel.weights
         else:
-            # under one hypothesis the view is sharp: in the field of view and within the object's range
-            # (scaled by the hypothesis' acuity) or not; the elevation and the soft shadow stay graded
-            half = np.radians(self.visibility.params.fov_deg) / 2.0
+            # under one hypothesis the view is sharp — the deterministic cone turned by the hypothesis' view
+            # offset, its ranges scaled by the hypothesis' acuity: in view or not
+            vp = self.visibility.params
             bearing = f.bearing[order][None, :] - offsets[:, pose]
-            inside = np.abs((bearing + np.pi) % (2.0 * np.pi) - np.pi) <= half
+            inside = np.abs((bearing + np.pi) % (2.0 * np.pi) - np.pi) <= np.radians(vp.fov_deg) / 2.0
             inside &= f.dist[order][None, :] <= f.range_m[order][None, :] * self._range_scale[:, None]
-            v = np.where(inside, f.f_rest[order][None, :], 0.0)
+            inside &= (np.abs(f.elevation[order]) <= np.radians(vp.vfov_deg) / 2.0)[None, :]
+            v = inside.astype(float)
         expo = np.maximum(traj.dwell_s[pose], 0.0) / self.params.glance_s
         v_eff = -np.expm1(expo[None, :] * np.log1p(-np.clip(v, 0.0, 1.0 - 1e-12)))
         return pose, obj, np.log1p(-np.clip(v_eff, 0.0, 1.0 - 1e-12)), v_eff.mean(axis=0)

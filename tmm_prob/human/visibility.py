@@ -128,10 +128,11 @@ class ViewFactors:
         Eye-to-object distance, metres.
     range_m : ndarray, shape (P,)
         The object's visibility range, metres.
-    f_range : ndarray, shape (P,)
-        The range factor of :meth:`VisibilityModel.weights`.
-    f_rest : ndarray, shape (P,)
-        Elevation x occlusion factor, in (0, 1].
+    elevation : ndarray, shape (P,)
+        Elevation of the object relative to the centre of the vertical view (``pitch_deg``), radians.
+    f_range, f_vert, f_occ : ndarray, shape (P,)
+        The range, elevation and occlusion factors of :meth:`VisibilityModel.weights`
+        (``f_occ > 0``: the ray from the eye reaches the object).
     n_poses, n_objects : int
     """
 
@@ -140,15 +141,17 @@ class ViewFactors:
     bearing: np.ndarray
     dist: np.ndarray
     range_m: np.ndarray
+    elevation: np.ndarray
     f_range: np.ndarray
-    f_rest: np.ndarray
+    f_vert: np.ndarray
+    f_occ: np.ndarray
     n_poses: int
     n_objects: int
 
     @property
     def other(self) -> np.ndarray:
         """Range x elevation x occlusion: :meth:`VisibilityModel.weights` without the horizontal view."""
-        return self.f_range * self.f_rest
+        return self.f_range * self.f_vert * self.f_occ
 
     def __len__(self) -> int:
         return len(self.pose)
@@ -337,7 +340,7 @@ class VisibilityModel:
         n, m = len(eyes), len(objects)
         if n == 0 or m == 0:
             e_i, e_f = np.zeros(0, dtype=np.int64), np.zeros(0)
-            return ViewFactors(e_i, e_i, e_f, e_f, e_f, e_f, e_f, n, m)
+            return ViewFactors(e_i, e_i, e_f, e_f, e_f, e_f, e_f, e_f, e_f, n, m)
         ranges = self._ranges(object_range_m, m)
         slack = 5 * p.range_falloff_m
         cand, ii, jj, dist, bearing, elevation = self._pairs(eyes, headings, objects,
@@ -348,12 +351,13 @@ class VisibilityModel:
         keep = np.nonzero((vert >= max(p.min_weight, 1e-12)) & (np.abs(bearing) <= reach)
                           & (dist <= ranges[jj] * max_range_scale + slack))[0]
         ii, jj, bearing, dist, vert = ii[keep], jj[keep], bearing[keep], dist[keep], vert[keep]
-        if len(keep):
-            vert = vert * self._trace(eyes[ii, :2], objects[jj, :2], graded=True)
-        seen = np.nonzero(vert > 0.0)[0]
+        elevation = elevation[keep] - np.radians(p.pitch_deg)
+        occ = self._trace(eyes[ii, :2], objects[jj, :2], graded=True) if len(keep) else np.zeros(0)
+        seen = np.nonzero(occ > 0.0)[0]
         ii, jj, dist = ii[seen], jj[seen], dist[seen]
         r = ranges[jj]
-        return ViewFactors(ii, jj, bearing[seen], dist, r, ndtr((r - dist) / p.range_falloff_m), vert[seen], n, m)
+        return ViewFactors(ii, jj, bearing[seen], dist, r, elevation[seen], ndtr((r - dist) / p.range_falloff_m),
+                           vert[seen], occ[seen], n, m)
 
     def fov_window(self, bearing: np.ndarray, sigma: np.ndarray | float = 0.0) -> np.ndarray:
         """The horizontal field-of-view factor of :meth:`weights` for bearings relative to the view direction.
