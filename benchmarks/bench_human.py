@@ -7,7 +7,8 @@ Targets, on a 0.05 m grid of a 20 m x 20 m house (400 x 400 cells):
 
 Also reported: the exact fine-grid search (``search_cell_m=None``) for the
 same queries and the length ratio of the default (pooled) search to the
-exact optimum — the price of its speed — and the binary baseline view.
+exact optimum — the price of its speed — the binary baseline view, and the
+view of every pair under 64 gaze hypotheses (what the probabilistic ``p_seen`` evaluates).
 
 Run ``python benchmarks/bench_human.py`` (``--quick`` for a smoke run).
 Prints medians and writes ``benchmarks/results/bench_human.json``.
@@ -104,6 +105,16 @@ def run(quick: bool = False, seed: int = 0) -> dict:
     vis.weights(eyes[:2], headings[:2], objects, sigma[:2])  # builds the signed distance field once
     t_weights, all_w = _median_ms(lambda: vis.weights(eyes, headings, objects, sigma), repeats)
     t_binary, _ = _median_ms(lambda: vis.visible(eyes, headings, objects), repeats)
+    # the gaze hypotheses of the probabilistic p_seen: heading-free factors of every pair that any
+    # hypothesis could see, then the sharp view under each of 64 view-offset histories
+    n_hyp = 64
+    offsets = rng.standard_normal((n_hyp, n_samples)) * sigma[None, :]
+
+    def hypotheses():
+        f = vis.view_factors(eyes, headings, objects, max_offset_rad=float(np.abs(offsets).max()))
+        return vis.offset_views(f, offsets)
+
+    t_hyp, _ = _median_ms(hypotheses, repeats)
     planner.plan(start, goal)  # builds the MCP objects once
     exact.plan(start, goal)
     t_path, all_p = _median_ms(lambda: planner.plan(start, goal), repeats)
@@ -129,6 +140,8 @@ def run(quick: bool = False, seed: int = 0) -> dict:
         "weights_ms_all": all_w,
         "nonzero_weight_fraction": float(np.mean(w > 0)),
         "binary_visibility_median_ms": t_binary,
+        "gaze_hypotheses": n_hyp,
+        "gaze_hypotheses_views_median_ms": t_hyp,
         "path_median_ms": t_path,
         "path_target_ms": TARGET_PATH_MS,
         "path_ms_all": all_p,
@@ -156,7 +169,8 @@ def main(argv: list[str] | None = None) -> int:
     args.out.write_text(json.dumps(result, indent=1))
     r = result
     print(f"visibility weights {r['n_samples']} x {r['n_objects']}: median {r['weights_median_ms']:.1f} ms "
-          f"(target <= {TARGET_WEIGHTS_MS:.0f} ms); binary view {r['binary_visibility_median_ms']:.1f} ms")
+          f"(target <= {TARGET_WEIGHTS_MS:.0f} ms); binary view {r['binary_visibility_median_ms']:.1f} ms; "
+          f"view under {r['gaze_hypotheses']} gaze hypotheses {r['gaze_hypotheses_views_median_ms']:.1f} ms")
     ratio = r["path_length_ratio_to_exact"]
     print(f"path across {r['grid_cells'][1]} x {r['grid_cells'][0]} cells: median {r['path_median_ms']:.1f} ms "
           f"(target <= {TARGET_PATH_MS:.0f} ms); exact fine search {r['path_exact_median_ms']:.1f} ms; "

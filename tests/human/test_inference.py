@@ -304,3 +304,19 @@ def test_ground_truth_poses_get_no_head_spread(flat):
     np.testing.assert_allclose(inf._view_sigma(traj), 0.05)
     astar_like = dataclasses.replace(traj, mode="astar")
     np.testing.assert_allclose(inf._view_sigma(astar_like), np.hypot(0.05, 0.5))
+
+
+def test_without_view_uncertainty_the_hypotheses_are_the_deterministic_cone(flat):
+    """With no heading or head uncertainty every gaze hypothesis is the baseline's cone: p_seen is its binary view."""
+    params = dataclasses.replace(PARAMS, trajectory_mode="none", head_sigma_rad=0.0)
+    tidy, _ = _beliefs()
+    robot = _robot()
+    prob = HumanBeliefInference(robot, flat, params)
+    det = DeterministicHumanBelief(robot, flat, params)
+    for p in (prob, det):
+        p.initialize(tidy)
+        for s in [sighting(0.5 * k, (1.5 + 0.5 * k, 2.0), yaw=0.3 * k, gaze_sigma=1e-9) for k in range(11)]:
+            p.on_sighting(s)
+    assert prob.p_seen() == det.p_seen()
+    assert set(det.p_seen().values()) == {0.0, 1.0}
+    assert smcc_per_object(prob.point_belief(), det.belief()) < 1e-9

@@ -191,3 +191,25 @@ def test_view_factors_times_the_window_is_the_graded_weight(model):
     turned = np.zeros((25, 30))
     turned[f.pose, f.obj] = f.other * model.fov_window(f.bearing - 0.4, sig[f.pose])
     np.testing.assert_allclose(turned, model.weights(eyes, headings + 0.4, objects, sig), atol=model.params.min_weight)
+
+
+def test_offset_views_at_zero_offset_are_the_binary_view_and_turn_with_the_offset(model):
+    rng = np.random.default_rng(4)
+    eyes = np.column_stack([rng.uniform(0.3, 7.7, 20), rng.uniform(0.3, 3.7, 20), np.full(20, 1.6)])
+    headings = rng.uniform(-np.pi, np.pi, 20)
+    objects = np.column_stack([rng.uniform(0.2, 7.8, 30), rng.uniform(0.2, 3.8, 30), rng.uniform(0, 1.5, 30)])
+    ranges = rng.uniform(2.0, 6.0, 30)
+    f = model.view_factors(eyes, headings, objects, ranges, max_offset_rad=np.pi, max_range_scale=1.5)
+    views = model.offset_views(f, np.stack([np.zeros(20), np.full(20, 0.5)]), np.array([1.0, 1.0]))
+    as_grid = np.zeros((2, 20, 30), dtype=bool)
+    as_grid[:, f.pose, f.obj] = views
+    np.testing.assert_array_equal(as_grid[0], model.visible(eyes, headings, objects, object_range_m=ranges))
+    np.testing.assert_array_equal(as_grid[1], model.visible(eyes, headings + 0.5, objects, object_range_m=ranges))
+    assert as_grid[0].any() and (as_grid[0] != as_grid[1]).any()
+    longer = np.zeros((20, 30), dtype=bool)
+    longer[f.pose, f.obj] = model.offset_views(f, np.zeros((1, 20)), 1.5)[0]
+    np.testing.assert_array_equal(longer, model.visible(eyes, headings, objects, object_range_m=ranges * 1.5))
+    with pytest.raises(ValidationError, match="offsets"):
+        model.offset_views(f, np.zeros((2, 19)))
+    with pytest.raises(ValidationError, match="range_scale"):
+        model.offset_views(f, np.zeros((1, 20)), 0.0)

@@ -523,12 +523,7 @@ class HumanBeliefInference(SightingPipeline):
         else:
             # under one hypothesis the view is sharp — the deterministic cone turned by the hypothesis' view
             # offset, its ranges scaled by the hypothesis' acuity: in view or not
-            vp = self.visibility.params
-            bearing = f.bearing[order][None, :] - offsets[:, pose]
-            inside = np.abs((bearing + np.pi) % (2.0 * np.pi) - np.pi) <= np.radians(vp.fov_deg) / 2.0
-            inside &= f.dist[order][None, :] <= f.range_m[order][None, :] * self._range_scale[:, None]
-            inside &= (np.abs(f.elevation[order]) <= np.radians(vp.vfov_deg) / 2.0)[None, :]
-            v = inside.astype(float)
+            v = self.visibility.offset_views(f, offsets, self._range_scale)[:, order].astype(float)
         expo = np.maximum(traj.dwell_s[pose], 0.0) / self.params.glance_s
         v_eff = -np.expm1(expo[None, :] * np.log1p(-np.clip(v, 0.0, 1.0 - 1e-12)))
         return pose, obj, np.log1p(-np.clip(v_eff, 0.0, 1.0 - 1e-12)), v_eff.mean(axis=0)

@@ -359,6 +359,43 @@ class VisibilityModel:
         return ViewFactors(ii, jj, bearing[seen], dist, r, elevation[seen], ndtr((r - dist) / p.range_falloff_m),
                            vert[seen], occ[seen], n, m)
 
+    def offset_views(self, factors: ViewFactors, offsets: np.ndarray, range_scale: np.ndarray | float = 1.0
+                     ) -> np.ndarray:
+        """The baseline's sharp view of every pair under view-offset hypotheses.
+
+        Hypothesis ``k`` turns every pose's view by ``offsets[k, pose]`` and scales the ranges by
+        ``range_scale[k]``: a pair is in view when its bearing is inside the turned cone
+        (``fov_deg``), its elevation inside ``vfov_deg``, its distance within the scaled range and
+        the ray reaches it.  With zero offsets and scale 1 this is :meth:`visible`.
+
+        Parameters
+        ----------
+        factors : ViewFactors
+            From :meth:`view_factors` (with ``max_offset_rad`` / ``max_range_scale`` covering the hypotheses).
+        offsets : array_like, shape (K, n_poses)
+            View offsets, radians.
+        range_scale : float or array_like, shape (K,)
+
+        Returns
+        -------
+        ndarray of bool, shape (K, P)
+        """
+        if not isinstance(factors, ViewFactors):
+            raise InputTypeError(f"factors must be ViewFactors, got {type(factors).__name__}")
+        offsets = check_array(offsets, "offsets")
+        if offsets.ndim != 2 or offsets.shape[1] != factors.n_poses:
+            raise ValidationError(f"offsets must have shape (K, {factors.n_poses}), got {offsets.shape}")
+        k = offsets.shape[0]
+        scale = np.broadcast_to(check_array(range_scale, "range_scale"), (k,))
+        if np.any(scale <= 0):
+            raise ValidationError("range_scale must be > 0")
+        p = self.params
+        bearing = _wrap(factors.bearing[None, :] - offsets[:, factors.pose])
+        inside = np.abs(bearing) <= np.radians(p.fov_deg) / 2.0
+        inside &= factors.dist[None, :] <= factors.range_m[None, :] * scale[:, None]
+        inside &= (np.abs(factors.elevation) <= np.radians(p.vfov_deg) / 2.0)[None, :]
+        return inside
+
     def fov_window(self, bearing: np.ndarray, sigma: np.ndarray | float = 0.0) -> np.ndarray:
         """The horizontal field-of-view factor of :meth:`weights` for bearings relative to the view direction.
 
