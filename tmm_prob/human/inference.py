@@ -9,22 +9,27 @@ The pipeline (DESIGN section 5), run on every sighting of the person:
    filtered positions, time-parameterised (:mod:`~tmm_prob.human.trajectory`);
    ``"ground_truth"`` — the poses the caller passes (the ablation's upper bound);
    ``"none"`` — only the sighting pose;
-3. graded visibility weights ``v`` of every object of ``β_robot``
-   (:mod:`~tmm_prob.human.visibility`: field of view x range x occlusion) under
-   each of ``K`` *gaze hypotheses* — sampled histories of where the eyes
-   point relative to the inferred heading: a unit Ornstein-Uhlenbeck process
-   (time constant ``gaze_tau_s``, carried on from sighting to sighting, in
+3. the view ``v`` of every object of ``β_robot`` from every sample under each
+   of ``K`` *gaze hypotheses* — sampled histories of where the eyes point
+   relative to the inferred heading: a unit Ornstein-Uhlenbeck process (time
+   constant ``gaze_tau_s``, carried on from sighting to sighting, in
    antithetic pairs) scaled by the pose's view uncertainty (the path's heading
-   uncertainty and ``head_sigma_rad``: people look around), corrected for the
-   time each sample stands for: ``v_eff = 1 - (1 - v) ** (dwell / glance_s)``;
+   uncertainty and ``head_sigma_rad``: people look around).  Under one
+   hypothesis the view is sharp — the baseline's cone, range, elevation and
+   ray cast (:meth:`~tmm_prob.human.visibility.VisibilityModel.offset_views`),
+   turned by the hypothesis' offset — so all the uncertainty is in where the
+   person looked, and the graded weight ``w[sample, object]``
+   (:mod:`~tmm_prob.human.visibility`: field of view x range x occlusion) is
+   its average over the hypotheses.  With ``gaze_hypotheses=0`` the graded
+   weights themselves are used, corrected for the time each sample stands
+   for, ``v_eff = 1 - (1 - w) ** (dwell / glance_s)``;
 4. per object the probability that the person noticed it since it last moved,
    ``p_seen = 1 - E_k[Π_samples (1 - v_eff)]`` — DESIGN's ``1 - Π(1 - w)``
    within each hypothesis, averaged over them.  Consecutive samples are not
    independent chances: a person whose head is turned away at one sample is
    probably still turned away 0.1 s later, and treating the samples as
-   independent (``gaze_hypotheses=0``: the marginal weights ``w = E_k[v]``
-   multiplied) lets an object near the edge of the view pile up certainty
-   from many sightings.  ``q``, the same probability for the samples since the
+   independent (``gaze_hypotheses=0``: the graded weights multiplied) lets an
+   object near the edge of the view pile up certainty from many sightings.  ``q``, the same probability for the samples since the
    previous sighting, weights that interval's pseudo-observations;
 5. a :class:`~tmm_prob.estimators.factor_graph.FactorGraphEstimator` — the same
    class as the robot's — is fed world-frame pseudo-observations: every object
