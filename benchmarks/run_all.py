@@ -34,7 +34,8 @@ def table(results: dict[str, dict]) -> str:
     rows = []
 
     def add(what, value, target, ok, cmd):
-        rows.append(f"| {what} | {value} | {target} | {'yes' if ok else '**no**'} | `{cmd}` |")
+        met = "–" if ok is None else ("yes" if ok else "**no**")
+        rows.append(f"| {what} | {value} | {target} | {met} | `{cmd}` |")
 
     s = results.get("sim")
     if s:
@@ -74,6 +75,9 @@ def table(results: dict[str, dict]) -> str:
         add("person path across the 400×400 grid", f"{h['path_median_ms']:.1f} ms "
             f"(length ≤ {h['path_length_ratio_to_exact']['max']:.3f} × optimum)", f"≤ {h['path_target_ms']:g} ms",
             h["path_median_ms"] <= h["path_target_ms"], "python benchmarks/bench_human.py")
+        if "gaze_hypotheses_views_median_ms" in h:
+            add(f"view of the same pairs under {h['gaze_hypotheses']} gaze hypotheses (p_seen)",
+                f"{h['gaze_hypotheses_views_median_ms']:.1f} ms", "–", None, "python benchmarks/bench_human.py")
     head = ["| what | median | target | met | command |", "|---|---|---|---|---|"]
     return "\n".join(head + rows)
 
