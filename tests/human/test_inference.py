@@ -49,17 +49,22 @@ def _robot():
     return est
 
 
-@pytest.fixture(scope="module")
-def walked(flat):
+def _both(flat, params, sightings):
+    """Both pipelines on one robot estimator, fed the same sightings from the tidy belief."""
     tidy, _ = _beliefs()
     robot = _robot()
-    prob = HumanBeliefInference(robot, flat, PARAMS)
-    det = DeterministicHumanBelief(robot, flat, PARAMS)
+    prob = HumanBeliefInference(robot, flat, params)
+    det = DeterministicHumanBelief(robot, flat, params)
     for p in (prob, det):
         p.initialize(tidy)
-        for s in _walk():
+        for s in sightings:
             p.on_sighting(s)
     return prob, det
+
+
+@pytest.fixture(scope="module")
+def walked(flat):
+    return _both(flat, PARAMS, _walk())
 
 
 def test_moved_objects_ahead_are_seen_and_behind_are_not(walked):
@@ -309,14 +314,8 @@ def test_ground_truth_poses_get_no_head_spread(flat):
 def test_without_view_uncertainty_the_hypotheses_are_the_deterministic_cone(flat):
     """With no heading or head uncertainty every gaze hypothesis is the baseline's cone: p_seen is its binary view."""
     params = dataclasses.replace(PARAMS, trajectory_mode="none", head_sigma_rad=0.0)
-    tidy, _ = _beliefs()
-    robot = _robot()
-    prob = HumanBeliefInference(robot, flat, params)
-    det = DeterministicHumanBelief(robot, flat, params)
-    for p in (prob, det):
-        p.initialize(tidy)
-        for s in [sighting(0.5 * k, (1.5 + 0.5 * k, 2.0), yaw=0.3 * k, gaze_sigma=1e-9) for k in range(11)]:
-            p.on_sighting(s)
+    turning = [sighting(0.5 * k, (1.5 + 0.5 * k, 2.0), yaw=0.3 * k, gaze_sigma=1e-9) for k in range(11)]
+    prob, det = _both(flat, params, turning)
     assert prob.p_seen() == det.p_seen()
     assert set(det.p_seen().values()) == {0.0, 1.0}
     assert smcc_per_object(prob.point_belief(), det.belief()) < 1e-9

@@ -29,6 +29,7 @@ from .trajectory import (
     trajectory_from_poses,
 )
 from .visibility import (
+    ViewFactors,
     VisibilityModel,
     VisibilityParams,
     binary_visibility,
@@ -55,6 +56,7 @@ __all__ = [
     "trajectory_at_sighting",
     "trajectory_between",
     "trajectory_from_poses",
+    "ViewFactors",
     "VisibilityModel",
     "VisibilityParams",
     "binary_visibility",

@@ -29,8 +29,9 @@ The pipeline (DESIGN section 5), run on every sighting of the person:
    independent chances: a person whose head is turned away at one sample is
    probably still turned away 0.1 s later, and treating the samples as
    independent (``gaze_hypotheses=0``: the graded weights multiplied) lets an
-   object near the edge of the view pile up certainty from many sightings.  ``q``, the same probability for the samples since the
-   previous sighting, weights that interval's pseudo-observations;
+   object near the edge of the view pile up certainty from many sightings.
+   ``q``, the same probability for the samples since the previous sighting,
+   weights that interval's pseudo-observations;
 5. a :class:`~tmm_prob.estimators.factor_graph.FactorGraphEstimator` — the same
    class as the robot's — is fed world-frame pseudo-observations: every object
    with ``q >= w_min`` at its ``β_robot`` mean with covariance

@@ -50,8 +50,8 @@ from ..errors import InputTypeError, ValidationError
 from ..validation import check_array, check_positive
 from ..world.occupancy import OccupancyGrid
 
-__all__ = ["VisibilityParams", "VisibilityModel", "ViewFactors", "visibility_weights", "binary_visibility", "params_for_camera",
-           "class_ranges_for_camera"]
+__all__ = ["VisibilityParams", "VisibilityModel", "ViewFactors", "visibility_weights", "binary_visibility",
+           "params_for_camera", "class_ranges_for_camera"]
 
 
 @dataclass(frozen=True)
