@@ -47,13 +47,31 @@ def robot_section(d: Path) -> list[str]:
     return lines
 
 
-def human_section(dirs: list[Path]) -> list[str]:
+def _human_rows(dirs: list[Path]) -> list[dict]:
     rows = []
     for d in dirs:
         p = d / "per_seed.csv"
         if p.exists():
             with open(p) as fh:
                 rows += list(csv.DictReader(fh))
+    return rows
+
+
+def independent_line(dirs: list[Path]) -> list[str]:
+    """The same acceptance with every path sample an independent chance (``--gaze-hypotheses 0``), if run."""
+    rows = [r for r in _human_rows(dirs) if r["mode"] == "astar"]
+    if not rows:
+        return []
+    seeds = sorted(int(r["seed"]) for r in rows)
+    prob = np.mean([float(r["smcc_prob_mean"]) for r in rows])
+    det = np.mean([float(r["smcc_det_mean"]) for r in rows])
+    return ["", f"Without the gaze hypotheses (`--gaze-hypotheses 0`: every path sample an independent chance to "
+                f"notice an object, all else the same), A*, seeds {seeds[0]}-{seeds[-1]} ({len(seeds)}): "
+                f"{prob:.3f} vs {det:.3f} m, ratio {prob / det:.2f}."]
+
+
+def human_section(dirs: list[Path], independent_dirs: list[Path] | None = None) -> list[str]:
+    rows = _human_rows(dirs)
     lines = ["**Human belief inference** (`experiments/human_inference_acceptance.py`; ground-truth perception, one "
              "robot factor graph feeding both human pipelines the same sightings; SMCC averaged over the episode "
              "at 1 Hz; Brier score of p_seen against \"the person saw the object after it moved\"):", "",
@@ -74,7 +92,7 @@ def human_section(dirs: list[Path]) -> list[str]:
     per_seed = ", ".join(f"{int(r['seed'])}: {float(r['smcc_prob_mean']):.3f} / {float(r['smcc_det_mean']):.3f}"
                          for r in sorted(astar, key=lambda r: int(r["seed"])))
     lines += ["", f"Per seed (A*, probabilistic / deterministic, m): {per_seed}."]
-    return lines
+    return lines + independent_line(independent_dirs or [])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -82,8 +100,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robot-dir", type=Path, default=ROOT / "results" / "robot_estimator")
     ap.add_argument("--human-dirs", type=Path, nargs="+",
                     default=[ROOT / "results" / "human_inference", ROOT / "results" / "human_inference_b"])
+    ap.add_argument("--independent-dirs", type=Path, nargs="+",
+                    default=[ROOT / "results" / "human_inference_k0", ROOT / "results" / "human_inference_k0_b"],
+                    help="outputs of the acceptance run with --gaze-hypotheses 0 (skipped where absent)")
     args = ap.parse_args(argv)
-    text = "\n".join(robot_section(args.robot_dir) + [""] + human_section(args.human_dirs))
+    text = "\n".join(robot_section(args.robot_dir) + [""] + human_section(args.human_dirs, args.independent_dirs))
     print(text)
     replace_block("acceptance", text)
     return 0

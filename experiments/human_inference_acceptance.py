@@ -35,7 +35,7 @@ import logging
 import math
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -87,8 +87,13 @@ def brier(p: dict[str, float], truth: dict[str, bool]) -> float:
     return float(np.mean([(p[i] - float(truth[i])) ** 2 for i in ids])) if ids else float("nan")
 
 
-def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float, rate_hz: float = 10.0) -> list[dict]:
-    """All pipelines on one episode; one result row per trajectory mode."""
+def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float, rate_hz: float = 10.0,
+             overrides: dict | None = None) -> list[dict]:
+    """All pipelines on one episode; one result row per trajectory mode.
+
+    ``overrides`` replaces fields of the probabilistic pipeline's :class:`HumanInferenceParams`
+    (e.g. ``{"gaze_hypotheses": 0}``); the deterministic baseline ignores them.
+    """
     t_start = time.time()
     sim = SimParams()
     ep = simulate("ParentsAreOut", seed=seed, duration_s=duration_s, rate_hz=rate_hz, params=sim)
@@ -109,7 +114,9 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
     pipes = {}
     for mode in modes:
         params = person_params(camera, sim, mode)
-        pipes[(mode, "prob")] = HumanBeliefInference(robot, ep.grid, params, sight_grid=sgrid, class_range_m=ranges)
+        prob_params = replace(params, **(overrides or {}))
+        pipes[(mode, "prob")] = HumanBeliefInference(robot, ep.grid, prob_params, sight_grid=sgrid,
+                                                     class_range_m=ranges)
         pipes[(mode, "det")] = DeterministicHumanBelief(robot, ep.grid, params, sight_grid=sgrid,
                                                         class_range_m=ranges)
     for p in pipes.values():
@@ -227,6 +234,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-every-s", type=float, default=1.0)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "human_inference")
     parser.add_argument("--quick", action="store_true", help="one seed, 12 s")
+    parser.add_argument("--gaze-hypotheses", type=int, default=None,
+                        help="override HumanInferenceParams.gaze_hypotheses of the probabilistic pipeline "
+                             "(0: every path sample an independent chance)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     for name in ("tmm_prob",):
@@ -234,12 +244,13 @@ def main(argv: list[str] | None = None) -> int:
     seeds = [0] if args.quick else _seeds(args.seeds)
     duration = 12.0 if args.quick else args.duration
     modes = args.modes.split(",")
+    overrides = {} if args.gaze_hypotheses is None else {"gaze_hypotheses": args.gaze_hypotheses}
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []
     for seed in seeds:
-        rows.extend(run_seed(seed, duration, modes, args.eval_every_s))
-        _write(args.out, rows, seeds, duration, modes)
-    summary = _write(args.out, rows, seeds, duration, modes)
+        rows.extend(run_seed(seed, duration, modes, args.eval_every_s, overrides=overrides))
+        _write(args.out, rows, seeds, duration, modes, overrides)
+    summary = _write(args.out, rows, seeds, duration, modes, overrides)
     for mode, s in summary["summary"].items():
         print(f"[{mode}] SMCC prob {s['smcc_prob_mean']:.3f} vs det {s['smcc_det_mean']:.3f} m/object "
               f"(ratio {s['smcc_ratio_prob_over_det']:.3f}); Brier {s['brier_prob']:.3f} vs {s['brier_det']:.3f}; "
@@ -248,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _write(out: Path, rows: list[dict], seeds, duration, modes) -> dict:
+def _write(out: Path, rows: list[dict], seeds, duration, modes, overrides: dict | None = None) -> dict:
     flat_keys = [k for k in rows[0] if not isinstance(rows[0][k], dict)]
     with open(out / "per_seed.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=flat_keys)
@@ -257,7 +268,8 @@ def _write(out: Path, rows: list[dict], seeds, duration, modes) -> dict:
             w.writerow({k: r[k] for k in flat_keys})
     summary = {
         "config": {"seeds": seeds, "duration_s": duration, "modes": modes, "scenario": "ParentsAreOut",
-                   "perception": "ground_truth", "params": asdict(HumanInferenceParams())},
+                   "perception": "ground_truth",
+                   "params": asdict(replace(HumanInferenceParams(), **(overrides or {})))},
         "summary": summarise(rows),
         "per_seed": rows,
     }

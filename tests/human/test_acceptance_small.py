@@ -29,3 +29,15 @@ def test_both_pipelines_run_on_a_simulated_episode(tmp_path):
         assert row["smcc_prob_mean"] < row["smcc_no_update_mean"]
     summary = mod.summarise([row])
     assert set(summary) == {"astar"} and "smcc_ratio_prob_over_det" in summary["astar"]
+
+
+@pytest.mark.slow
+def test_overrides_reach_the_probabilistic_pipeline_only():
+    spec = importlib.util.spec_from_file_location("acceptance", ROOT / "experiments" / "human_inference_acceptance.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    (base,) = mod.run_seed(seed=3, duration_s=6.0, modes=["astar"], eval_every_s=2.0)
+    (indep,) = mod.run_seed(seed=3, duration_s=6.0, modes=["astar"], eval_every_s=2.0,
+                            overrides={"gaze_hypotheses": 0})
+    assert indep["smcc_det_mean"] == base["smcc_det_mean"] and indep["brier_det"] == base["brier_det"]
+    assert indep["brier_prob"] != base["brier_prob"]
