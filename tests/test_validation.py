@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from tmm_prob.errors import InputTypeError, ValidationError
-from tmm_prob.validation import check_covariance, check_pose, check_vector, is_valid_covariance
+from tmm_prob.validation import check_covariance, check_int, check_pose, check_vector, is_valid_covariance
 
 
 def reference_valid(c):
@@ -37,3 +37,20 @@ def test_checks_name_the_field():
     with pytest.raises(ValidationError, match="rotation"):
         check_pose(np.diag([1.0, 1.0, -1.0, 1.0]), "T")
     assert not is_valid_covariance(np.array([[1.0, 0.5, 0], [0.4, 1, 0], [0, 0, 1]]))
+
+
+@pytest.mark.parametrize("value, minimum, match", [
+    (-1, 0, "n must be a non-negative integer, got -1"),
+    (0, 1, "n must be a positive integer, got 0"),
+    (3, 4, "n must be an integer >= 4, got 3"),
+    (True, 0, "n must be a non-negative integer, got True"),
+    (2.0, 0, r"n must be a non-negative integer, got 2.0"),
+])
+def test_check_int_names_the_field_and_the_value(value, minimum, match):
+    with pytest.raises(ValidationError, match=match):
+        check_int(value, "n", minimum)
+
+
+def test_check_int_returns_a_plain_int():
+    out = check_int(np.int64(5), "n", 1)
+    assert out == 5 and type(out) is int

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from .errors import FormatError, InputTypeError, ValidationError
-from .validation import check_array, check_covariance, check_vector
+from .validation import check_array, check_covariance, check_int, check_vector
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -135,9 +135,7 @@ class ObjectBelief:
             self.last_seen = float(self.last_seen)
             if not math.isfinite(self.last_seen):
                 raise ValidationError(f"last_seen of object {self.id!r} must be finite, got {self.last_seen!r}")
-        if isinstance(self.n_obs, bool) or not isinstance(self.n_obs, (int, np.integer)) or self.n_obs < 0:
-            raise ValidationError(f"n_obs of object {self.id!r} must be a non-negative integer, got {self.n_obs!r}")
-        self.n_obs = int(self.n_obs)
+        self.n_obs = check_int(self.n_obs, f"n_obs of object {self.id!r}")
         if self.p_seen is not None:
             p = float(self.p_seen)
             if not 0.0 <= p <= 1.0:

@@ -43,6 +43,7 @@ from .belief import BeliefState, load_belief, save_belief
 from .errors import FormatError, ValidationError
 from .estimators.base import UpdateResult
 from .metrics import coverage, expected_smcc, gospa, nees, smcc_per_object
+from .validation import check_int
 from .world.occupancy import OccupancyGrid, load_map, save_map
 
 __all__ = [
@@ -162,16 +163,13 @@ class RunConfig:
     checkpoints: int = 6
 
     def __post_init__(self) -> None:
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValidationError(f"seed must be a non-negative integer, got {self.seed!r}")
+        check_int(self.seed, "seed")
         if self.duration_s is not None and not (np.isfinite(self.duration_s) and self.duration_s > 0):
             raise ValidationError(f"duration_s must be > 0, got {self.duration_s!r}")
         if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise ValidationError(f"rate_hz must be > 0, got {self.rate_hz!r}")
         for name in ("metrics_every", "curve_every", "expected_smcc_samples", "checkpoints"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise ValidationError(f"{name} must be a positive integer, got {value!r}")
+            check_int(getattr(self, name), name, 1)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

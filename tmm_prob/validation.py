@@ -170,6 +170,14 @@ def check_positive(value: Any, name: str, allow_zero: bool = False) -> float:
     return x
 
 
+def check_int(value: Any, name: str, minimum: int = 0) -> int:
+    """Return ``value`` as an ``int`` >= ``minimum`` (a bool is not an integer here)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        what = {0: "a non-negative integer", 1: "a positive integer"}.get(minimum, f"an integer >= {minimum}")
+        raise ValidationError(f"{name} must be {what}, got {value!r}")
+    return int(value)
+
+
 def check_probability(value: Any, name: str) -> float:
     """Return ``value`` as a float in [0, 1]."""
     try:

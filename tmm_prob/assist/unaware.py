@@ -35,7 +35,7 @@ import numpy as np
 
 from ..belief import BeliefState, ObjectBelief
 from ..errors import InputTypeError, ValidationError
-from ..validation import check_positive, check_probability
+from ..validation import check_int, check_positive, check_probability
 
 __all__ = ["UnawareParams", "UnawareObject", "unaware_objects", "probability_belief_wrong"]
 
@@ -77,8 +77,7 @@ class UnawareParams:
         p = check_probability(self.probability_threshold, "probability_threshold")
         if p >= 1.0:
             raise ValidationError(f"probability_threshold must be < 1, got {self.probability_threshold!r}")
-        if isinstance(self.n_samples, bool) or not isinstance(self.n_samples, (int, np.integer)) or self.n_samples < 1:
-            raise ValidationError(f"n_samples must be a positive integer, got {self.n_samples!r}")
+        check_int(self.n_samples, "n_samples", 1)
 
 
 @dataclass(frozen=True)

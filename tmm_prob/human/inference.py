@@ -73,7 +73,7 @@ from ..belief import BeliefState, GaussianComponent, ObjectBelief
 from ..errors import InputTypeError, NotInitializedError, ValidationError
 from ..estimators.base import EstimatorStats, UpdateResult
 from ..observation import Observation, PersonSighting, SensorView
-from ..validation import check_positive, check_probability
+from ..validation import check_int, check_positive, check_probability
 from ..world.occupancy import OccupancyGrid
 from .tracking import PersonTrack, TrackParams
 from .trajectory import (
@@ -168,14 +168,10 @@ class HumanInferenceParams:
         check_positive(self.head_sigma_rad, "head_sigma_rad", allow_zero=True)
         check_positive(self.range_log_sigma, "range_log_sigma", allow_zero=True)
         check_probability(self.w_sure, "w_sure")
-        v = self.max_history_samples
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValidationError(f"max_history_samples must be an integer >= 1, got {v!r}")
-        v = self.gaze_hypotheses
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0 or v % 2:
-            raise ValidationError(f"gaze_hypotheses must be an even integer >= 0, got {v!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValidationError(f"seed must be an integer >= 0, got {self.seed!r}")
+        check_int(self.max_history_samples, "max_history_samples", 1)
+        if check_int(self.gaze_hypotheses, "gaze_hypotheses") % 2:
+            raise ValidationError(f"gaze_hypotheses must be even, got {self.gaze_hypotheses!r}")
+        check_int(self.seed, "seed")
 
 
 def human_factor_graph_params(initial_sigma_m: float = 0.05) -> Any:

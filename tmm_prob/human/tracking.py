@@ -29,7 +29,7 @@ from scipy.stats import chi2
 from ..errors import InputTypeError, ValidationError
 from ..estimators.base import EstimatorStats
 from ..observation import PersonSighting
-from ..validation import check_positive, check_probability, is_finite_vector, is_valid_covariance
+from ..validation import check_int, check_positive, check_probability, is_finite_vector, is_valid_covariance
 from ..world.occupancy import OccupancyGrid
 from .trajectory import FreeSpace
 
@@ -103,9 +103,7 @@ class TrackParams:
         if not 0.0 < p < 1.0:
             raise ValidationError(f"gate_prob must be in (0, 1), got {self.gate_prob!r}")
         for name in ("max_consecutive_gated", "max_history"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValidationError(f"{name} must be an integer >= 1, got {v!r}")
+            check_int(getattr(self, name), name, 1)
 
 
 @dataclass(frozen=True)

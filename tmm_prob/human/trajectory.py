@@ -46,7 +46,7 @@ import numpy as np
 
 from ..errors import InputTypeError, ValidationError
 from ..observation import PersonSighting
-from ..validation import check_array, check_positive
+from ..validation import check_array, check_int, check_positive
 from ..world.occupancy import OccupancyGrid
 from ..world.planning import GridPath, path_length
 
@@ -109,9 +109,7 @@ class TrajectoryParams:
                      "eye_height_m"):
             check_positive(getattr(self, name), name)
         check_positive(self.gaze_blend_m, "gaze_blend_m", allow_zero=True)
-        if isinstance(self.max_samples, bool) or not isinstance(self.max_samples, (int, np.integer)) \
-                or self.max_samples < 1:
-            raise ValidationError(f"max_samples must be an integer >= 1, got {self.max_samples!r}")
+        check_int(self.max_samples, "max_samples", 1)
 
 
 @dataclass(frozen=True)

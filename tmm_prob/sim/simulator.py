@@ -40,6 +40,7 @@ import numpy as np
 from ..errors import InputTypeError, ValidationError
 from ..estimators.deterministic import DeterministicEstimator
 from ..observation import PERSON_CLASS, Frame, Observation
+from ..validation import check_int
 from ..world.geometry import CameraIntrinsics, camera_pose, invert_pose, transform_points
 from .agents import Dwell, RobotFollower, RobotPose, Walk, WalkingAgent, plan_walk
 from .episode import Episode, EpisodeStep, RelocationEvent
@@ -143,8 +144,7 @@ class SimParams:
 def _check_args(scenario: str, seed: int, duration_s: float | None, rate_hz: float, camera: CameraIntrinsics) -> float:
     if scenario not in SCENARIOS:
         raise ValidationError(f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValidationError(f"seed must be a non-negative integer, got {seed!r}")
+    check_int(seed, "seed")
     if duration_s is None:
         duration_s = DEFAULT_DURATION_S[scenario]
     if isinstance(duration_s, bool) or not isinstance(duration_s, (int, float)) or not math.isfinite(duration_s) \

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ValidationError
-from ..validation import check_array, check_positive, check_vector
+from ..validation import check_array, check_int, check_positive, check_vector
 
 __all__ = [
     "CameraIntrinsics",
@@ -62,9 +62,7 @@ class CameraIntrinsics:
         for name in ("fx", "fy"):
             check_positive(getattr(self, name), name)
         for name in ("width", "height"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
-                raise ValidationError(f"{name} must be a positive integer, got {value!r}")
+            check_int(getattr(self, name), name, 1)
         for name in ("cx", "cy"):
             if not np.isfinite(float(getattr(self, name))):
                 raise ValidationError(f"{name} must be finite, got {getattr(self, name)!r}")
