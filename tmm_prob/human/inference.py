@@ -454,7 +454,7 @@ class HumanBeliefInference(SightingPipeline):
         self._rng = np.random.default_rng(self.params.seed)
         half = self._n_hyp // 2
         e = self._rng.standard_normal(half)
-        self._u = np.concatenate([e, -e])  # the hypotheses' unit view offsets (stationary start)
+        self._u = np.concatenate([e, -e])  # the hypotheses' unit view offsets (redrawn at the first sample)
         z = self._rng.standard_normal(half)
         self._range_scale = np.exp(self.params.range_log_sigma * np.concatenate([z, -z]))  # per hypothesis
         self._u_t: float | None = None
@@ -510,7 +510,6 @@ class HumanBeliefInference(SightingPipeline):
             The marginal ``v_eff`` over the hypotheses.
         """
         objs = np.flatnonzero(~missing) if which is None else np.asarray(which)[~missing[which]]
-        sigma = self._view_sigma(traj)
         if offsets is None:
             f = self.visibility.view_factors(traj.eyes, traj.headings, pos[objs], self._range[objs])
         else:
@@ -520,6 +519,7 @@ class HumanBeliefInference(SightingPipeline):
         order = np.lexsort((f.pose, f.obj))
         pose, obj = f.pose[order], objs[f.obj[order]]
         if offsets is None:
+            sigma = self._view_sigma(traj)
             v = (f.other[order] * self.visibility.fov_window(f.bearing[order], sigma[pose]))[None, :]
             v = np.where(v >= self.visibility.params.min_weight, v, 0.0)  # as in VisibilityModel.weights
         else:
@@ -595,8 +595,7 @@ class HumanBeliefInference(SightingPipeline):
             groups = obj[starts]
             log_before = self._log_unseen[:, obj].copy()
             self._log_unseen[:, groups] += run[:, last]
-            q = -np.expm1(run[:, last])  # (K, G): the probability of noticing the object in this interval
-            q = q.mean(axis=0)
+            q = -np.expm1(run[:, last]).mean(axis=0)  # the probability of noticing the object in this interval
             for g, k in enumerate(groups):
                 if q[g] >= p.w_min:
                     obs.append(Observation(self.ids[k], pos[k].copy(), cov[k] + np.eye(3) * sp2 / q[g], float(q[g]), t))
