@@ -12,7 +12,6 @@ block of the README.
 from __future__ import annotations
 
 import argparse
-import functools
 import sys
 import time
 from pathlib import Path
@@ -22,8 +21,8 @@ sys.path.insert(0, str(ROOT / "experiments"))
 
 from _readme import replace_block  # noqa: E402
 
-from tmm_prob.cli.common import parse_seeds  # noqa: E402
-from tmm_prob.experiments import RunConfig, ablation_variants, make_jobs, run_sweep, save_rows  # noqa: E402
+from tmm_prob.cli.common import parse_seeds, run_jobs  # noqa: E402
+from tmm_prob.experiments import RunConfig, ablation_variants, make_jobs, save_rows  # noqa: E402
 from tmm_prob.report import ablation_table, markdown_table  # noqa: E402
 
 
@@ -36,13 +35,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "results" / "ablation"))
     ap.add_argument("--no-readme", action="store_true")
     args = ap.parse_args(argv)
-    from tqdm import tqdm
-
     t0 = time.perf_counter()
     base = RunConfig(duration_s=args.duration, curve_every=10, metrics_every=30, expected_smcc_samples=16)
     jobs = make_jobs(base, ablation_variants(), args.seeds)
-    rows, errors = run_sweep(jobs, scheduler=args.scheduler, max_workers=args.workers,
-                             progress=functools.partial(tqdm, total=len(jobs), desc="ablation"))
+    rows, errors = run_jobs(jobs, args, "ablation")
     for e in errors:
         print("failed:", e)
     out = Path(args.out)

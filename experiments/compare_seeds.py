@@ -12,7 +12,6 @@ under ``--out`` and rewrites the ``comparison`` block of the README.
 from __future__ import annotations
 
 import argparse
-import functools
 import sys
 import time
 from pathlib import Path
@@ -24,8 +23,8 @@ sys.path.insert(0, str(ROOT / "experiments"))
 
 from _readme import replace_block  # noqa: E402
 
-from tmm_prob.cli.common import parse_seeds  # noqa: E402
-from tmm_prob.experiments import ESTIMATORS, RunConfig, Variant, make_jobs, run_sweep, save_rows  # noqa: E402
+from tmm_prob.cli.common import parse_seeds, run_jobs  # noqa: E402
+from tmm_prob.experiments import ESTIMATORS, RunConfig, Variant, make_jobs, save_rows  # noqa: E402
 from tmm_prob.report import aggregate, markdown_table  # noqa: E402
 
 METRICS = {
@@ -74,15 +73,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "results" / "compare"))
     ap.add_argument("--no-readme", action="store_true")
     args = ap.parse_args(argv)
-    from tqdm import tqdm
-
     t0 = time.perf_counter()
     base = RunConfig(duration_s=args.duration, curve_every=2, metrics_every=10, expected_smcc_samples=32)
     jobs = []
     for det in args.perception:
         jobs += make_jobs(base, [Variant(e, det, det, "astar") for e in ESTIMATORS], args.seeds)
-    rows, errors = run_sweep(jobs, scheduler=args.scheduler, max_workers=args.workers,
-                             progress=functools.partial(tqdm, total=len(jobs), desc="compare"))
+    rows, errors = run_jobs(jobs, args, "compare")
     for e in errors:
         print("failed:", e)
     out = Path(args.out)

@@ -8,13 +8,12 @@ weights this installation does not have; asking for it is a clear error.
 from __future__ import annotations
 
 import argparse
-import functools
 from pathlib import Path
 
 from ..experiments import ABLATION_DETECTION, ABLATION_POSE, TRAJECTORY_MODES, ablation_variants, make_jobs
-from ..experiments import run_sweep, save_rows
+from ..experiments import save_rows
 from ..report import ablation_table, markdown_table
-from .common import add_episode_args, config_from_args, parse_seeds
+from .common import add_episode_args, config_from_args, parse_seeds, run_jobs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,13 +30,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     base = config_from_args(args, seed=0)
     variants = ablation_variants(args.detection, args.pose, args.trajectory)
     jobs = make_jobs(base, variants, args.seeds)
-    rows, errors = run_sweep(jobs, scheduler=args.scheduler, max_workers=args.workers,
-                             progress=functools.partial(tqdm, total=len(jobs), desc="ablation", unit="episode"))
+    rows, errors = run_jobs(jobs, args, "ablation")
     out = Path(args.out)
     save_rows(rows, out)
     heads, cells = ablation_table(rows)

@@ -54,6 +54,16 @@ def progress_bar(desc: str, total: int | None = None, disable: bool | None = Non
     return functools.partial(tqdm, desc=desc, total=total, disable=disable, leave=False, unit="frame")
 
 
+def run_jobs(jobs: list, args: argparse.Namespace, desc: str) -> tuple[list, list]:
+    """Run sweep jobs on ``args.scheduler`` / ``args.workers`` with an episode progress bar; ``(rows, errors)``."""
+    from tqdm import tqdm
+
+    from ..experiments import run_sweep
+
+    return run_sweep(jobs, scheduler=args.scheduler, max_workers=args.workers,
+                     progress=functools.partial(tqdm, total=len(jobs), desc=desc, unit="episode"))
+
+
 def parse_seeds(text: str) -> list[int]:
     """``"0-9"`` or ``"0,3,5"`` -> list of seeds."""
     seeds: list[int] = []

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import functools
 from pathlib import Path
 
-from ..experiments import ESTIMATORS, Variant, make_jobs, run_sweep, save_rows
-from .common import SCENARIOS, add_episode_args, add_pipeline_args, config_from_args, parse_seeds
+from ..experiments import ESTIMATORS, Variant, make_jobs, save_rows
+from .common import SCENARIOS, add_episode_args, add_pipeline_args, config_from_args, parse_seeds, run_jobs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,15 +24,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     base = config_from_args(args, seed=0)
     pose = args.pose or args.perception
     variants = [Variant(e, args.perception, pose, args.trajectory) for e in args.estimators]
     out = Path(args.out)
     jobs = make_jobs(base, variants, args.seeds, args.scenarios, args.households, out_dir=out / "runs")
-    rows, errors = run_sweep(jobs, scheduler=args.scheduler, max_workers=args.workers,
-                             progress=functools.partial(tqdm, total=len(jobs), desc="sweep", unit="episode"))
+    rows, errors = run_jobs(jobs, args, "sweep")
     paths = save_rows(rows, out)
     print(f"{len(rows)} rows from {len(jobs) - len(errors)} of {len(jobs)} episodes in {paths[0]}")
     for e in errors:
