@@ -102,7 +102,7 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
     sgrid = sight_grid(ep.household, ep.grid.resolution)
     ranges = class_ranges(camera, sim.min_object_pixels)
     ids = ep.object_ids
-    moved_true = {i for i in ids if np.linalg.norm(ep.initial_robot_belief[i].mean - ep.tidy_state[i].mean) > 0.05}
+    moved_true = {i for i, m in zip(ids, ep.moved_mask()) if m}
     saw_after_move = {i: False for i in moved_true}
     for st in ep.steps:
         for i in st.visible_to_person & moved_true:

@@ -56,7 +56,7 @@ ELEVATION_BANDS = ((-90.0, -20.0), (-20.0, -10.0), (-10.0, -5.0), (-5.0, 0.0), (
 CATEGORIES = ("open", "enclosed", "enclosed_above_eye")
 
 
-def run_seed(seed: int, duration_s: float = 60.0, step_every: int = 1) -> dict:
+def run_seed(seed: int, duration_s: float = 60.0) -> dict:
     """Counts for one simulated ParentsAreOut episode (see the module docstring)."""
     sim = SimParams()
     ep = simulate("ParentsAreOut", seed=seed, duration_s=duration_s, rate_hz=10.0, params=sim)
@@ -67,18 +67,16 @@ def run_seed(seed: int, duration_s: float = 60.0, step_every: int = 1) -> dict:
     model = VisibilityModel(sgrid, params.visibility)
     ids = ep.object_ids
     index = {oid: k for k, oid in enumerate(ids)}
-    pos = np.array([ep.initial_robot_belief[oid].mean for oid in ids])  # ParentsAreOut: nothing moves later
+    pos = ep.initial_robot_belief.positions(ids)  # ParentsAreOut: nothing moves later
     obj_range = np.array([ranges.get(ep.initial_robot_belief[oid].cls, params.visibility.range_m) for oid in ids])
     enclosed = np.asarray(sgrid.is_blocked(pos[:, :2]), dtype=bool)
-    moved = np.array([np.linalg.norm(ep.initial_robot_belief[oid].mean - ep.tidy_state[oid].mean) > 0.05
-                      for oid in ids])
-    steps = {c: np.zeros(2, dtype=np.int64) for c in ("tp", "fp", "fn")}
+    moved = ep.moved_mask()
     per_cat = {c: {"tp": 0, "fp": 0, "fn": 0} for c in CATEGORIES}
     per_band = {f"{lo:g}..{hi:g}": {"tp": 0, "fp": 0, "fn": 0} for lo, hi in ELEVATION_BANDS}
     ever_cone = np.zeros(len(ids), dtype=bool)
     ever_seen = np.zeros(len(ids), dtype=bool)
     above_ever = np.zeros(len(ids), dtype=bool)
-    for st in ep.steps[::step_every]:
+    for st in ep.steps:
         T = st.person_T_world_cam
         eye = T[:3, 3]
         cone = model.visible(eye[None], np.array([yaw_of(T)]), pos, object_range_m=obj_range)[0]

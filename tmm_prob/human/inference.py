@@ -251,6 +251,7 @@ class SightingPipeline:
         if missing:
             raise ValidationError(f"person_initial lacks objects of β_robot: {sorted(missing)[:5]}")
         self.ids = robot.ids
+        self._index = {oid: k for k, oid in enumerate(self.ids)}
         self.cls = robot.class_labels()
         n = len(self.ids)
         self._ref = robot.positions().copy()  # β_robot mean at the last move of each object
@@ -310,10 +311,9 @@ class SightingPipeline:
     def _detect_moves(self, pos: np.ndarray, t: float) -> np.ndarray:
         """Indices of objects that moved since the last check (robot relocations or a jump of the mean)."""
         jump = np.linalg.norm(pos - self._ref, axis=1) > self.params.moved_threshold_m
-        index = {oid: k for k, oid in enumerate(self.ids)}
         for oid in self._pending_relocations:
-            if oid in index:
-                jump[index[oid]] = True
+            if oid in self._index:
+                jump[self._index[oid]] = True
         self._pending_relocations.clear()
         moved = np.flatnonzero(jump)
         if len(moved):
@@ -618,14 +618,13 @@ class HumanBeliefInference(SightingPipeline):
         """The person's own update (Algorithm 1) with the objects ``seen_now`` at their ``β_robot`` places."""
         p = self.params
         sp2 = p.perception_sigma_m**2
-        index = {oid: k for k, oid in enumerate(self.ids)}
         before = self._mode.belief().positions(self.ids)
         res = self._mode.update([Observation(self.cls[k], pos[k].copy(), np.eye(3) * sp2, 1.0, t_i)
                                  for k in seen_now], t_i)
         for j, (slot_id, kind) in zip(seen_now, res.assignments):
             if kind != "match":
                 continue
-            k = index[slot_id]
+            k = self._index[slot_id]
             if self._source[k] != j:
                 if np.linalg.norm(before[k] - pos[j]) > p.moved_threshold_m:
                     self._slot_prev_mean[k] = before[k]

@@ -389,12 +389,16 @@ class VisibilityModel:
         scale = np.broadcast_to(check_array(range_scale, "range_scale"), (k,))
         if np.any(scale <= 0):
             raise ValidationError("range_scale must be > 0")
-        p = self.params
         bearing = _wrap(factors.bearing[None, :] - offsets[:, factors.pose])
-        inside = np.abs(bearing) <= np.radians(p.fov_deg) / 2.0
-        inside &= factors.dist[None, :] <= factors.range_m[None, :] * scale[:, None]
-        inside &= (np.abs(factors.elevation) <= np.radians(p.vfov_deg) / 2.0)[None, :]
-        return inside
+        return self._in_cone(bearing, factors.dist[None, :], factors.range_m[None, :] * scale[:, None],
+                             factors.elevation[None, :])
+
+    def _in_cone(self, bearing, dist, range_m, elevation) -> np.ndarray:
+        """The baseline's sharp view test (ray cast aside): bearing in ``fov_deg``, distance within the
+        range, elevation (relative to ``pitch_deg``) in ``vfov_deg``."""
+        p = self.params
+        return ((np.abs(bearing) <= np.radians(p.fov_deg) / 2.0) & (dist <= range_m)
+                & (np.abs(elevation) <= np.radians(p.vfov_deg) / 2.0))
 
     def fov_window(self, bearing: np.ndarray, sigma: np.ndarray | float = 0.0) -> np.ndarray:
         """The horizontal field-of-view factor of :meth:`weights` for bearings relative to the view direction.
@@ -420,9 +424,7 @@ class VisibilityModel:
             return np.zeros((n, m), dtype=bool)
         ranges = self._ranges(object_range_m, m)
         cand, ii, jj, dist, bearing, elevation = self._pairs(eyes, headings, objects, float(ranges.max()))
-        inside = (np.abs(bearing) <= np.radians(p.fov_deg) / 2.0) & (dist <= ranges[jj])
-        inside &= np.abs(elevation - np.radians(p.pitch_deg)) <= np.radians(p.vfov_deg) / 2.0
-        keep = np.nonzero(inside)[0]
+        keep = np.nonzero(self._in_cone(bearing, dist, ranges[jj], elevation - np.radians(p.pitch_deg)))[0]
         out = np.zeros(n * m, dtype=bool)
         if len(keep):
             out[cand[keep]] = self._trace(eyes[ii[keep], :2], objects[jj[keep], :2], graded=False) > 0.5

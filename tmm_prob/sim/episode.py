@@ -202,11 +202,16 @@ class Episode:
             return 0.0
         return float(np.mean([s.person_visible_to_robot for s in self.steps]))
 
-    def moved_fraction(self, tol_m: float = 0.05) -> float:
-        """Fraction of objects whose initial true location differs from the tidy one by more than ``tol_m``."""
+    def moved_mask(self, tol_m: float = 0.05) -> np.ndarray:
+        """Per object (``object_ids`` order): whether its initial true location differs from the tidy one by more
+        than ``tol_m``."""
         a = self.initial_robot_belief.positions(self.object_ids)
         b = self.tidy_state.positions(self.object_ids)
-        return float(np.mean(np.linalg.norm(a - b, axis=1) > tol_m))
+        return np.linalg.norm(a - b, axis=1) > tol_m
+
+    def moved_fraction(self, tol_m: float = 0.05) -> float:
+        """Fraction of objects whose initial true location differs from the tidy one by more than ``tol_m``."""
+        return float(np.mean(self.moved_mask(tol_m)))
 
 
 # Serialisation ------------------------------------------------------------------------------------
