@@ -45,7 +45,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from tmm_prob.estimators.factor_graph import FactorGraphEstimator  # noqa: E402
-from tmm_prob.experiments import person_model  # noqa: E402
+from tmm_prob.experiments import class_sizes_m, person_model  # noqa: E402
 from tmm_prob.human.deterministic import DeterministicHumanBelief  # noqa: E402
 from tmm_prob.human.inference import HumanBeliefInference, HumanInferenceParams  # noqa: E402
 from tmm_prob.human.trajectory import trajectory_from_poses  # noqa: E402
@@ -116,7 +116,7 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
         params = person_params(camera, sim, mode)
         prob_params = replace(params, **(overrides or {}))
         pipes[(mode, "prob")] = HumanBeliefInference(robot, ep.grid, prob_params, sight_grid=sgrid,
-                                                     class_range_m=ranges)
+                                                     class_range_m=ranges, class_size_m=class_sizes_m())
         pipes[(mode, "det")] = DeterministicHumanBelief(robot, ep.grid, params, sight_grid=sgrid,
                                                         class_range_m=ranges)
     for p in pipes.values():

@@ -69,6 +69,7 @@ __all__ = [
     "make_robot_estimator",
     "make_human_pipeline",
     "person_model",
+    "class_sizes_m",
 ]
 
 logger = logging.getLogger(__name__)
@@ -481,11 +482,17 @@ def person_model(camera, min_pixels: int = 20, trajectory: str = "astar"):
 
     from .human.inference import HumanInferenceParams
     from .human.visibility import class_ranges_for_camera, params_for_camera
-    from .sim.household import object_models
 
     vis = params_for_camera(camera, pitch_deg=math.degrees(PERSON_VIEW_PITCH_RAD), range_m=PERSON_VIEW_RANGE_M)
-    ranges = class_ranges_for_camera(camera, {c: m["size_m"] for c, m in object_models().items()}, min_pixels)
+    ranges = class_ranges_for_camera(camera, class_sizes_m(), min_pixels)
     return HumanInferenceParams(trajectory_mode=trajectory, visibility=vis), ranges
+
+
+def class_sizes_m() -> dict[str, list[float]]:
+    """Per class, the box size (x, y, z) of the class catalogue (``tmm_prob/data/object_classes.json``), metres."""
+    from .sim.household import object_models
+
+    return {c: list(m["size_m"]) for c, m in object_models().items()}
 
 
 def make_human_pipeline(kind: str, robot_estimator, grid: OccupancyGrid, trajectory: str, camera,
@@ -495,8 +502,10 @@ def make_human_pipeline(kind: str, robot_estimator, grid: OccupancyGrid, traject
     from .human.inference import HumanBeliefInference
 
     params, ranges = person_model(camera, min_pixels, trajectory)
-    cls = HumanBeliefInference if kind == "factor_graph" else DeterministicHumanBelief
-    return cls(robot_estimator, grid, params, sight_grid=sight_grid, class_range_m=ranges)
+    if kind == "factor_graph":  # the probabilistic person model places what they see on its visible surface
+        return HumanBeliefInference(robot_estimator, grid, params, sight_grid=sight_grid, class_range_m=ranges,
+                                    class_size_m=class_sizes_m())
+    return DeterministicHumanBelief(robot_estimator, grid, params, sight_grid=sight_grid, class_range_m=ranges)
 
 
 def _checkpoint_steps(n_steps: int, k: int) -> list[int]:

@@ -319,3 +319,34 @@ def test_without_view_uncertainty_the_hypotheses_are_the_deterministic_cone(flat
     assert prob.p_seen() == det.p_seen()
     assert set(det.p_seen().values()) == {0.0, 1.0}
     assert smcc_per_object(prob.point_belief(), det.belief()) < 1e-9
+
+
+def test_a_seen_object_is_placed_on_its_visible_surface(flat):
+    """With class sizes the person's view places a seen object towards their eye (and up, seen from above)."""
+    sizes = {"mug": (0.1, 0.1, 0.12), "book": (0.24, 0.17, 0.04), "plate": (0.25, 0.25, 0.03)}
+    tidy, now = _beliefs()
+    beliefs = {}
+    for surface in (True, False):
+        robot = _robot()
+        prob = HumanBeliefInference(robot, flat, dataclasses.replace(PARAMS, perceived_surface=surface),
+                                    class_size_m=sizes)
+        prob.initialize(tidy)
+        for s in _walk():
+            prob.on_sighting(s)
+        beliefs[surface] = (prob.point_belief(), robot.belief())
+    (b, robot), (b0, _) = beliefs[True], beliefs[False]
+    book = b["book_0"].mean - robot["book_0"].mean
+    # seen from the walk along y = 2 m, west and south of it and from above: towards the walk, up
+    assert book[0] < 0.0 and book[1] < 0.0 and book[2] > 0.0
+    assert 0.02 < np.linalg.norm(book) < 0.12
+    # without the surface model the person's place is the robot's centre
+    np.testing.assert_allclose(b0["book_0"].mean, robot["book_0"].mean, atol=1e-9)
+    # the unseen plate keeps its old place either way
+    np.testing.assert_allclose(b["plate_0"].mean, OBJECTS["plate_0"][1], atol=1e-9)
+
+
+def test_class_sizes_are_validated(flat):
+    with pytest.raises(ValidationError, match="class_size_m\\['mug'\\]"):
+        HumanBeliefInference(_robot(), flat, PARAMS, class_size_m={"mug": (0.1, 0.1)})
+    with pytest.raises(ValidationError, match="class_size_m\\['mug'\\]"):
+        HumanBeliefInference(_robot(), flat, PARAMS, class_size_m={"mug": (0.1, -0.1, 0.1)})

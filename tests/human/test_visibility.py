@@ -213,3 +213,59 @@ def test_offset_views_at_zero_offset_are_the_binary_view_and_turn_with_the_offse
         model.offset_views(f, np.zeros((2, 19)))
     with pytest.raises(ValidationError, match="range_scale"):
         model.offset_views(f, np.zeros((1, 20)), 0.0)
+
+
+def test_visible_surface_offset_geometry():
+    from tmm_prob.human.visibility import visible_surface_offset
+
+    c = np.zeros((4, 3))
+    size = np.array([[0.2, 0.2, 0.3]] * 4)
+    eyes = np.array([[0.0, 0.0, 5.0],  # straight above: only the top face
+                     [3.0, 0.0, 0.0],  # level, along +x: only the +x face
+                     [2.0, 2.0, 0.0],  # level, on the diagonal: the +x and +y faces, equally
+                     [-2.0, 0.5, 1.6]])  # above and to the west
+    off = visible_surface_offset(c, size, eyes)
+    np.testing.assert_allclose(off[0], [0.0, 0.0, 0.15], atol=1e-12)
+    np.testing.assert_allclose(off[1], [0.1, 0.0, 0.0], atol=1e-12)
+    assert off[2, 0] == pytest.approx(off[2, 1]) and 0.0 < off[2, 0] < 0.1 and off[2, 2] == pytest.approx(0.0)
+    assert off[3, 0] < 0.0 and off[3, 1] > 0.0 and off[3, 2] > 0.0  # towards the eye, up on the top face
+    assert np.all(np.einsum("ij,ij->i", off, eyes - c) > 0.0)
+    # the footprint is square (yaw unknown): swapping the two horizontal sizes changes nothing
+    np.testing.assert_allclose(visible_surface_offset(c, size[:, [1, 0, 2]], eyes), off)
+    # an eye inside the box sees no face; a zero-size object is placed at its centre
+    np.testing.assert_array_equal(visible_surface_offset(c[:1], size[:1], np.zeros((1, 3))), np.zeros((1, 3)))
+    np.testing.assert_array_equal(visible_surface_offset(c[:1], np.zeros((1, 3)), eyes[:1]), np.zeros((1, 3)))
+
+
+def test_visible_surface_offset_matches_a_rendered_depth_centroid():
+    """The face model against the mean of the depth pixels of a box rendered with the real ray caster."""
+    pytest.importorskip("open3d")
+    from tmm_prob.human.visibility import visible_surface_offset
+    from tmm_prob.sim.mesh import box_mesh
+    from tmm_prob.sim.render import Renderer
+    from tmm_prob.world.geometry import CameraIntrinsics, camera_pose
+
+    centre, size = np.array([2.0, 0.0, 0.8]), np.array([0.3, 0.3, 0.2])
+    cam = CameraIntrinsics(300.0, 300.0, 160.0, 120.0, 320, 240)
+    renderer = Renderer(box_mesh(centre, size, 0.0, 1, np.array([200, 0, 0], dtype=np.uint8)))
+    for eye in (np.array([0.0, 0.3, 1.6]), np.array([0.5, -1.2, 1.2]), np.array([3.5, 0.8, 0.85])):
+        d = centre - eye
+        T = camera_pose(eye, float(np.arctan2(d[1], d[0])), float(np.arctan2(d[2], np.hypot(d[0], d[1]))))
+        view = renderer.render(cam, T)
+        sel = np.flatnonzero(view.instance.ravel() == 1)
+        pc = cam.backproject(sel % cam.width + 0.5, sel // cam.width + 0.5, view.depth.ravel()[sel].astype(float))
+        measured = (pc @ T[:3, :3].T + T[:3, 3]).mean(axis=0) - centre
+        model = visible_surface_offset(centre[None], size[None], eye[None])[0]
+        assert np.linalg.norm(model - measured) < 0.01, (eye, model, measured)
+        assert np.linalg.norm(measured) > 0.05  # the centroid really is off the centre
+
+
+def test_visible_surface_offset_validates_its_inputs():
+    from tmm_prob.human.visibility import visible_surface_offset
+
+    with pytest.raises(ValidationError, match="sizes_m"):
+        visible_surface_offset(np.zeros((2, 3)), np.zeros((3, 3)), np.zeros((2, 3)))
+    with pytest.raises(ValidationError, match="eyes"):
+        visible_surface_offset(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 2)))
+    with pytest.raises(ValidationError, match="sizes_m"):
+        visible_surface_offset(np.zeros((1, 3)), -np.ones((1, 3)), np.ones((1, 3)))

@@ -35,7 +35,14 @@ The pipeline (DESIGN section 5), run on every sighting of the person:
 5. a :class:`~tmm_prob.estimators.factor_graph.FactorGraphEstimator` — the same
    class as the robot's — is fed world-frame pseudo-observations: every object
    with ``q >= w_min`` at its ``β_robot`` mean with covariance
-   ``Σ_robot + Σ_perception / q`` (``Σ_perception = perception_sigma_m² I``).
+   ``Σ_robot + Σ_perception / q`` (``Σ_perception = perception_sigma_m² I``) —
+   with ``perceived_surface`` and the class sizes, at where the person's view
+   puts it instead: the ``β_robot`` mean moved onto the object's visible
+   surface as seen from the eye of the interval's last probable view
+   (:func:`~tmm_prob.human.visibility.visible_surface_offset`; a person, like a
+   depth camera, places an object on what they see of it, towards themselves
+   and, from above, on its top), and the person's own update below keeps the
+   place from their latest view.
    The hypotheses are seeded (``seed``): the same inputs give the same beliefs.
    A pseudo-observation comes from one known object, so the human estimator
    associates by object (each object is its own association class): it only
@@ -83,7 +90,7 @@ from .trajectory import (
     trajectory_at_sighting,
     trajectory_between,
 )
-from .visibility import VisibilityModel, VisibilityParams
+from .visibility import VisibilityModel, VisibilityParams, visible_surface_offset
 
 __all__ = ["TRAJECTORY_MODES", "HumanInferenceParams", "HumanBeliefInference", "SightingPipeline",
            "human_factor_graph_params"]
@@ -135,6 +142,11 @@ class HumanInferenceParams:
         visibility ranges by ``exp(range_log_sigma * z)``, ``z ~ N(0, 1)``, for the whole stream.
     seed : int
         Seed of the gaze hypotheses (the same seed gives the same beliefs).
+    perceived_surface : bool
+        The person places an object they see where they see it — on its visible surface, towards
+        their eye (:func:`~tmm_prob.human.visibility.visible_surface_offset`), not at its centre —
+        and keeps the place from their latest view.  Needs the class sizes
+        (``class_size_m`` of :class:`HumanBeliefInference`); classes without one are placed at the centre.
     """
 
     trajectory_mode: str = "astar"
@@ -153,6 +165,7 @@ class HumanInferenceParams:
     gaze_tau_s: float = 30.0
     range_log_sigma: float = 0.0
     seed: int = 0
+    perceived_surface: bool = True
 
     def __post_init__(self) -> None:
         if self.trajectory_mode not in TRAJECTORY_MODES:
@@ -392,6 +405,9 @@ class HumanBeliefInference(SightingPipeline):
         See :class:`SightingPipeline`.
     fg_params : FactorGraphParams, optional
         Of the human estimator (default :func:`human_factor_graph_params`).
+    class_size_m : mapping of str to sequence of 3 floats, optional
+        Per-class box size (x, y, z), metres: where on an object the person's view places it
+        (``params.perceived_surface``).  Classes not in it are placed at their centre.
 
     Attributes
     ----------
@@ -423,9 +439,17 @@ class HumanBeliefInference(SightingPipeline):
         sight_grid: OccupancyGrid | None = None,
         class_range_m: Mapping[str, float] | None = None,
         fg_params: Any = None,
+        class_size_m: Mapping[str, Sequence[float]] | None = None,
     ) -> None:
         super().__init__(robot_estimator, grid, params, sight_grid, class_range_m)
         self._fg_params = fg_params
+        from ..validation import check_array
+
+        self.class_size_m = {} if class_size_m is None else {
+            str(k): check_array(v, f"class_size_m[{k!r}]", shape=(3,)) for k, v in class_size_m.items()}
+        for k, v in self.class_size_m.items():
+            if np.any(v < 0):
+                raise ValidationError(f"class_size_m[{k!r}] must be >= 0, got {v.tolist()!r}")
 
     def _on_initialize(self, person_initial: BeliefState) -> None:
         from ..estimators.factor_graph import FactorGraphEstimator
@@ -446,6 +470,8 @@ class HumanBeliefInference(SightingPipeline):
         self._mode.initialize(BeliefState([ObjectBelief(oid, c, self._old_mean[k]) for k, (oid, c) in
                                            enumerate(zip(self.ids, self.cls))], t=person_initial.t))
         n = len(self.ids)
+        self._size = np.array([self.class_size_m.get(c, np.zeros(3)) for c in self.cls]).reshape(n, 3)
+        self._view_off = np.zeros((n, 3))  # per object: from its centre to where the person's latest view put it
         self._source = np.full(n, -1)  # slot k of the person's belief holds the new place of object _source[k]
         self._slot_prev_mean = self._old_mean.copy()  # ... and held _slot_prev_* before that
         self._slot_prev_cov = self._old_cov.copy()
@@ -562,6 +588,7 @@ class HumanBeliefInference(SightingPipeline):
             self._moved[moved] = True
             self._move_t[moved] = t
             self._ref[moved] = pos[moved]
+            self._view_off[moved] = 0.0
             self._log_unseen[:, moved] = 0.0
             # the robot may have discovered the move late: replay the samples since it last saw the object
             for k in moved:
@@ -596,9 +623,11 @@ class HumanBeliefInference(SightingPipeline):
             log_before = self._log_unseen[:, obj].copy()
             self._log_unseen[:, groups] += run[:, last]
             q = -np.expm1(run[:, last]).mean(axis=0)  # the probability of noticing the object in this interval
+            seen_at = self._seen_offsets(traj, pose, obj, w, pos)
             for g, k in enumerate(groups):
                 if q[g] >= p.w_min:
-                    obs.append(Observation(self.ids[k], pos[k].copy(), cov[k] + np.eye(3) * sp2 / q[g], float(q[g]), t))
+                    obs.append(Observation(self.ids[k], pos[k] + seen_at[k], cov[k] + np.eye(3) * sp2 / q[g],
+                                           float(q[g]), t))
         if obs or len(moved):
             self.estimator.update(obs, t)
             self.stats["pseudo_observations"] += len(obs)
@@ -611,15 +640,40 @@ class HumanBeliefInference(SightingPipeline):
             by_time = np.argsort(pose_l, kind="stable")
             pose_l, obj_l = pose_l[by_time], obj_l[by_time]
             for i in np.unique(pose_l):
-                self._person_update(obj_l[pose_l == i], pos, float(traj.times[i]))
+                self._person_update(obj_l[pose_l == i], pos, float(traj.times[i]), traj.eyes[i])
         self._t = t
 
-    def _person_update(self, seen_now: np.ndarray, pos: np.ndarray, t_i: float) -> None:
-        """The person's own update (Algorithm 1) with the objects ``seen_now`` at their ``β_robot`` places."""
+    def _surface_offsets(self, objs: np.ndarray, pos: np.ndarray, eyes: np.ndarray) -> np.ndarray:
+        """Offsets (len(objs), 3) from the centres of ``objs`` to where a view from ``eyes`` places them."""
+        if not self.params.perceived_surface or not len(objs):
+            return np.zeros((len(objs), 3))
+        eyes = np.broadcast_to(np.asarray(eyes, dtype=float), (len(objs), 3))
+        return visible_surface_offset(pos[objs], self._size[objs], eyes)
+
+    def _seen_offsets(self, traj: Trajectory, pose: np.ndarray, obj: np.ndarray, w: np.ndarray,
+                      pos: np.ndarray) -> np.ndarray:
+        """Per object (M, 3): where the interval's last probable view (``w >= w_min``) places it, relative to
+        ``β_robot``; objects not probably in view in the interval keep the person's latest view."""
+        out = self._view_off.copy()
+        sel = w >= self.params.w_min
+        if self.params.perceived_surface and sel.any():
+            last = np.full(len(self.ids), -1)
+            np.maximum.at(last, obj[sel], pose[sel])
+            objs = np.flatnonzero(last >= 0)
+            out[objs] = self._surface_offsets(objs, pos, traj.eyes[last[objs]])
+        return out
+
+    def _person_update(self, seen_now: np.ndarray, pos: np.ndarray, t_i: float, eye: np.ndarray | None = None
+                       ) -> None:
+        """The person's own update (Algorithm 1) with the objects ``seen_now`` where the view from ``eye``
+        places them (their ``β_robot`` places moved onto the visible surface; ``eye=None``: the latest view's)."""
         p = self.params
         sp2 = p.perception_sigma_m**2
+        seen_now = np.asarray(seen_now, dtype=int)
+        if eye is not None:
+            self._view_off[seen_now] = self._surface_offsets(seen_now, pos, eye)
         before = self._mode.belief().positions(self.ids)
-        res = self._mode.update([Observation(self.cls[k], pos[k].copy(), np.eye(3) * sp2, 1.0, t_i)
+        res = self._mode.update([Observation(self.cls[k], pos[k] + self._view_off[k], np.eye(3) * sp2, 1.0, t_i)
                                  for k in seen_now], t_i)
         for j, (slot_id, kind) in zip(seen_now, res.assignments):
             if kind != "match":
@@ -648,11 +702,12 @@ class HumanBeliefInference(SightingPipeline):
         oid = self.ids[j]
         f, r = fg[oid], robot[oid]
         r_cov = r.cov if r.cov is not None else np.zeros((3, 3))
-        d = f.mean - r.mean
+        seen = r.mean + self._view_off[j]  # where the person's latest view put it
+        d = f.mean - seen
         S = f.cov + r_cov + np.eye(3) * sp2
         if f.n_obs > 0 and float(d @ np.linalg.solve(S, d)) <= 9.0:  # chi2(3) ~ 97 %
             return f.mean.copy(), f.cov + np.eye(3) * sp2
-        return r.mean.copy(), r_cov + np.eye(3) * sp2
+        return seen, r_cov + np.eye(3) * sp2
 
     def _current_modes(self) -> tuple[np.ndarray, np.ndarray]:
         """Per physical object: where the person believes it (the human estimator's estimate)."""

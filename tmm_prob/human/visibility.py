@@ -34,6 +34,11 @@ once per grid): each step advances a ray by its clearance (at least
 ``ray_step_cells``), so a ray across an open room takes a handful of steps
 instead of one per cell.  The loop is over steps, never over rays or objects.
 
+:func:`visible_surface_offset` is where a viewer places an object it sees:
+not its centre but the centroid of the surface in view (the faces of its box
+turned towards the eye, each weighted by the pixels it covers), which lies
+towards the viewer and, seen from above, up on the top face.
+
 :func:`binary_visibility` is the deterministic baseline's view: a hard cone
 of the same ``fov_deg`` / ``vfov_deg``, a hard ``range_m`` and the same ray cast
 (visible when the ray crosses no blocked cell).
@@ -51,7 +56,7 @@ from ..validation import check_array, check_positive
 from ..world.occupancy import OccupancyGrid
 
 __all__ = ["VisibilityParams", "VisibilityModel", "ViewFactors", "visibility_weights", "binary_visibility",
-           "params_for_camera", "class_ranges_for_camera"]
+           "params_for_camera", "class_ranges_for_camera", "visible_surface_offset"]
 
 
 @dataclass(frozen=True)
@@ -567,3 +572,53 @@ def class_ranges_for_camera(camera, class_sizes_m, min_pixels: int = 20) -> dict
         a, b = dims[-2], dims[-1]
         out[str(cls)] = float(f * math.sqrt(max(a * b, 1e-12) / min_pixels))
     return out
+
+
+def visible_surface_offset(centres: np.ndarray, sizes_m: np.ndarray, eyes: np.ndarray) -> np.ndarray:
+    """Offset from an object's centre to the centroid of its surface in view from ``eyes``, metres.
+
+    A viewer that locates an object from what it sees of it (the mean of the object's depth pixels,
+    as a person's or a depth camera's view does) places it on the visible surface, not at the centre:
+    towards the eye and, seen from above, up on the top face.  The object is modelled as a box of its
+    class size, axis-aligned with a square footprint (its side the mean of the two horizontal sizes,
+    since the object's yaw is not known); each face turned towards the eye contributes its centre,
+    weighted by the pixels it covers (area x cos(incidence) / distance²).
+
+    Parameters
+    ----------
+    centres : ndarray, shape (K, 3)
+        Object centres, world frame, metres.
+    sizes_m : ndarray, shape (K, 3)
+        Box sizes (x, y, z), metres.
+    eyes : ndarray, shape (K, 3)
+        The eye each object is seen from, world frame, metres.
+
+    Returns
+    -------
+    ndarray, shape (K, 3)
+        ``centroid - centre``; zero where no face is turned towards the eye (an eye inside the box).
+    """
+    centres = check_array(centres, "centres", shape=(None, 3))
+    k = len(centres)
+    sizes = check_array(sizes_m, "sizes_m", shape=(k, 3))
+    eyes = check_array(eyes, "eyes", shape=(k, 3))
+    if np.any(sizes < 0):
+        raise ValidationError(f"sizes_m must be >= 0, got a minimum of {float(sizes.min())!r}")
+    side = 0.5 * (sizes[:, 0] + sizes[:, 1])
+    ext = np.stack([side, side, sizes[:, 2]], axis=1)  # (K, 3)
+    half = 0.5 * ext
+    num = np.zeros((k, 3))
+    den = np.zeros(k)
+    for ax in range(3):
+        o1, o2 = [a for a in range(3) if a != ax]
+        area = ext[:, o1] * ext[:, o2]
+        for sgn in (-1.0, 1.0):
+            off = np.zeros((k, 3))
+            off[:, ax] = sgn * half[:, ax]
+            v = eyes - (centres + off)
+            d2 = np.einsum("ij,ij->i", v, v)
+            cos = sgn * v[:, ax] / np.sqrt(np.maximum(d2, 1e-12))
+            w = np.where(cos > 0.0, area * cos / np.maximum(d2, 1e-6), 0.0)
+            num += w[:, None] * off
+            den += w
+    return np.where(den[:, None] > 0.0, num / np.maximum(den, 1e-300)[:, None], 0.0)
