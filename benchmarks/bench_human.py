@@ -8,7 +8,8 @@ Targets, on a 0.05 m grid of a 20 m x 20 m house (400 x 400 cells):
 Also reported: the exact fine-grid search (``search_cell_m=None``) for the
 same queries and the length ratio of the default (pooled) search to the
 exact optimum — the price of its speed — the binary baseline view, and the
-view of every pair under 64 gaze hypotheses (what the probabilistic ``p_seen`` evaluates).
+view of every pair under 64 gaze hypotheses (what the probabilistic ``p_seen`` evaluates), and the
+view rendered from the house mesh under those hypotheses, per trajectory sample.
 
 Run ``python benchmarks/bench_human.py`` (``--quick`` for a smoke run).
 Prints medians and writes ``benchmarks/results/bench_human.json``.
@@ -79,6 +80,47 @@ def _median_ms(fn, repeats: int) -> tuple[float, list[float]]:
     return float(np.median(times)), times
 
 
+def grid_mesh(grid: OccupancyGrid, height_m: float = 2.5):
+    """The grid's blocked cells extruded to ``height_m`` (one box per run of blocked cells in a row), plus a floor."""
+    from types import SimpleNamespace
+
+    from tmm_prob.human.rendered import box_triangles
+
+    res = grid.resolution
+    centres, sizes = [], []
+    for r, row in enumerate(grid.blocked):
+        edges = np.flatnonzero(np.diff(np.r_[0, row.astype(np.int8), 0]))
+        for a, b in zip(edges[::2], edges[1::2]):
+            x0, y0 = grid.cell_to_world(np.array([[a, r]]))[0] - res / 2
+            centres.append((x0 + (b - a) * res / 2, y0 + res / 2, height_m / 2))
+            sizes.append(((b - a) * res, res, height_m))
+    w, h = grid.shape[1] * res, grid.shape[0] * res
+    o = grid.cell_to_world(np.array([[0, 0]]))[0] - res / 2
+    centres.append((o[0] + w / 2, o[1] + h / 2, -0.05))
+    sizes.append((w, h, 0.1))
+    v, t = box_triangles(np.array(centres), np.array(sizes))
+    return SimpleNamespace(vertices=v, triangles=t)
+
+
+def _rendered_view_ms(grid, eyes, headings, objects, offsets, rng, n_samples: int, repeats: int):
+    """Median ms per trajectory sample of the view rendered from the house mesh under the gaze hypotheses
+    (the simulated person's camera, objects as 10-30 cm boxes), and the candidate pairs per sample."""
+    from tmm_prob.human.rendered import RenderedView
+    from tmm_prob.world.geometry import CameraIntrinsics
+
+    cam = CameraIntrinsics(277.128, 277.128, 160.0, 120.0, 320, 240)
+    classes = [f"c{k}" for k in range(len(objects))]
+    sizes = {c: tuple(rng.uniform(0.1, 0.3, 3)) for c in classes}
+    view = RenderedView(grid_mesh(grid), cam, sizes)
+    view.set_objects(objects, classes)
+    sel = np.arange(n_samples)
+    d = np.linalg.norm(objects[None, :, :2] - eyes[sel, None, :2], axis=2)
+    pose, obj = np.nonzero(d <= 6.0)
+    pitches = np.full((len(offsets), len(eyes)), -0.3)
+    ms, _ = _median_ms(lambda: view.views(eyes, headings, offsets, pitches, pose, obj), repeats)
+    return ms / n_samples, len(pose) / n_samples
+
+
 def run(quick: bool = False, seed: int = 0) -> dict:
     """Time the two targets; returns the result dict (also what is written as JSON)."""
     rng = np.random.default_rng(seed)
@@ -115,6 +157,7 @@ def run(quick: bool = False, seed: int = 0) -> dict:
         return vis.offset_views(f, offsets)
 
     t_hyp, _ = _median_ms(hypotheses, repeats)
+    t_render, n_render = _rendered_view_ms(grid, eyes, headings, objects, offsets, rng, 5 if quick else 20, repeats)
     planner.plan(start, goal)  # builds the MCP objects once
     exact.plan(start, goal)
     t_path, all_p = _median_ms(lambda: planner.plan(start, goal), repeats)
@@ -142,6 +185,8 @@ def run(quick: bool = False, seed: int = 0) -> dict:
         "binary_visibility_median_ms": t_binary,
         "gaze_hypotheses": n_hyp,
         "gaze_hypotheses_views_median_ms": t_hyp,
+        "rendered_view_ms_per_sample": t_render,
+        "rendered_view_pairs_per_sample": n_render,
         "path_median_ms": t_path,
         "path_target_ms": TARGET_PATH_MS,
         "path_ms_all": all_p,
@@ -170,7 +215,9 @@ def main(argv: list[str] | None = None) -> int:
     r = result
     print(f"visibility weights {r['n_samples']} x {r['n_objects']}: median {r['weights_median_ms']:.1f} ms "
           f"(target <= {TARGET_WEIGHTS_MS:.0f} ms); binary view {r['binary_visibility_median_ms']:.1f} ms; "
-          f"view under {r['gaze_hypotheses']} gaze hypotheses {r['gaze_hypotheses_views_median_ms']:.1f} ms")
+          f"view under {r['gaze_hypotheses']} gaze hypotheses {r['gaze_hypotheses_views_median_ms']:.1f} ms; "
+          f"rendered view {r['rendered_view_ms_per_sample']:.2f} ms per sample "
+          f"({r['rendered_view_pairs_per_sample']:.0f} pairs, {r['gaze_hypotheses']} hypotheses)")
     ratio = r["path_length_ratio_to_exact"]
     print(f"path across {r['grid_cells'][1]} x {r['grid_cells'][0]} cells: median {r['path_median_ms']:.1f} ms "
           f"(target <= {TARGET_PATH_MS:.0f} ms); exact fine search {r['path_exact_median_ms']:.1f} ms; "

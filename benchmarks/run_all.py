@@ -78,6 +78,10 @@ def table(results: dict[str, dict]) -> str:
         if "gaze_hypotheses_views_median_ms" in h:
             add(f"view of the same pairs under {h['gaze_hypotheses']} gaze hypotheses (p_seen)",
                 f"{h['gaze_hypotheses_views_median_ms']:.1f} ms", "–", None, "python benchmarks/bench_human.py")
+        if "rendered_view_ms_per_sample" in h:
+            add(f"view rendered from the house mesh under {h['gaze_hypotheses']} gaze hypotheses, per sample "
+                f"({h['rendered_view_pairs_per_sample']:.0f} candidate objects)",
+                f"{h['rendered_view_ms_per_sample']:.2f} ms", "–", None, "python benchmarks/bench_human.py")
     head = ["| what | median | target | met | command |", "|---|---|---|---|---|"]
     return "\n".join(head + rows)
 

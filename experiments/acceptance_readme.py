@@ -4,6 +4,9 @@
     python experiments/robot_estimator_acceptance.py --seeds 0-9 --perception paper_like
     python experiments/robot_estimator_acceptance.py --scenario StaticWalkthrough --seeds 0-4
     python experiments/human_inference_acceptance.py --seeds 10-19 --modes astar,ground_truth,none
+    python experiments/human_inference_acceptance.py --seeds 10-14 --gaze-hypotheses 0 --out results/human_inference_k0
+    python experiments/human_inference_acceptance.py --seeds 10-14 --no-surface --out results/human_inference_nosurf
+    python experiments/human_inference_acceptance.py --seeds 10-14 --cone --out results/human_inference_cone
     python experiments/acceptance_readme.py [--human-dirs results/human_inference ...]
 
 Reads the ``summary*.json`` / ``per_seed.csv`` files those scripts wrote under
@@ -57,20 +60,38 @@ def _human_rows(dirs: list[Path]) -> list[dict]:
     return rows
 
 
-def independent_line(dirs: list[Path]) -> list[str]:
-    """The same acceptance with every path sample an independent chance (``--gaze-hypotheses 0``), if run."""
+def variant_line(dirs: list[Path], what: str) -> list[str]:
+    """The A* acceptance of a variant of the probabilistic pipeline (``what`` describes it), if it was run."""
     rows = [r for r in _human_rows(dirs) if r["mode"] == "astar"]
     if not rows:
         return []
     seeds = sorted(int(r["seed"]) for r in rows)
     prob = np.mean([float(r["smcc_prob_mean"]) for r in rows])
     det = np.mean([float(r["smcc_det_mean"]) for r in rows])
-    return ["", f"Without the gaze hypotheses (`--gaze-hypotheses 0`: every path sample an independent chance to "
-                f"notice an object, all else the same), A*, seeds {seeds[0]}-{seeds[-1]} ({len(seeds)}): "
-                f"{prob:.3f} vs {det:.3f} m, ratio {prob / det:.2f}."]
+    return ["", f"{what}, A*, seeds {seeds[0]}-{seeds[-1]} ({len(seeds)}): {prob:.3f} vs {det:.3f} m, "
+                f"ratio {prob / det:.2f}."]
 
 
-def human_section(dirs: list[Path], independent_dirs: list[Path] | None = None) -> list[str]:
+def independent_line(dirs: list[Path]) -> list[str]:
+    """The same acceptance with every path sample an independent chance (``--gaze-hypotheses 0``), if run."""
+    return variant_line(dirs, "Without the gaze hypotheses (`--gaze-hypotheses 0`: every path sample an independent "
+                              "chance to notice an object, all else the same)")
+
+
+def cone_line(dirs: list[Path]) -> list[str]:
+    """The same acceptance with the baseline's cone under each gaze hypothesis (``--cone``), if run."""
+    return variant_line(dirs, "With the baseline's cone under each gaze hypothesis instead of the view rendered from "
+                              "the house mesh (`--cone`, all else the same)")
+
+
+def no_surface_line(dirs: list[Path]) -> list[str]:
+    """The same acceptance with seen objects placed at their centres (``--no-surface``), if run."""
+    return variant_line(dirs, "Without the visible-surface placement (`--no-surface`: a seen object placed at its "
+                              "`β_robot` centre, as the baseline does, all else the same)")
+
+
+def human_section(dirs: list[Path], independent_dirs: list[Path] | None = None,
+                  no_surface_dirs: list[Path] | None = None, cone_dirs: list[Path] | None = None) -> list[str]:
     rows = _human_rows(dirs)
     lines = ["**Human belief inference** (`experiments/human_inference_acceptance.py`; ground-truth perception, one "
              "robot factor graph feeding both human pipelines the same sightings; SMCC averaged over the episode "
@@ -92,7 +113,8 @@ def human_section(dirs: list[Path], independent_dirs: list[Path] | None = None) 
     per_seed = ", ".join(f"{int(r['seed'])}: {float(r['smcc_prob_mean']):.3f} / {float(r['smcc_det_mean']):.3f}"
                          for r in sorted(astar, key=lambda r: int(r["seed"])))
     lines += ["", f"Per seed (A*, probabilistic / deterministic, m): {per_seed}."]
-    return lines + independent_line(independent_dirs or [])
+    return (lines + cone_line(cone_dirs or []) + no_surface_line(no_surface_dirs or [])
+            + independent_line(independent_dirs or []))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -103,8 +125,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--independent-dirs", type=Path, nargs="+",
                     default=[ROOT / "results" / "human_inference_k0", ROOT / "results" / "human_inference_k0_b"],
                     help="outputs of the acceptance run with --gaze-hypotheses 0 (skipped where absent)")
+    ap.add_argument("--no-surface-dirs", type=Path, nargs="+",
+                    default=[ROOT / "results" / "human_inference_nosurf", ROOT / "results" / "human_inference_nosurf_b"],
+                    help="outputs of the acceptance run with --no-surface (skipped where absent)")
+    ap.add_argument("--cone-dirs", type=Path, nargs="+",
+                    default=[ROOT / "results" / "human_inference_cone", ROOT / "results" / "human_inference_cone_b"],
+                    help="outputs of the acceptance run with --cone (skipped where absent)")
     args = ap.parse_args(argv)
-    text = "\n".join(robot_section(args.robot_dir) + [""] + human_section(args.human_dirs, args.independent_dirs))
+    text = "\n".join(robot_section(args.robot_dir) + [""]
+                     + human_section(args.human_dirs, args.independent_dirs, args.no_surface_dirs, args.cone_dirs))
     print(text)
     replace_block("acceptance", text)
     return 0

@@ -48,6 +48,7 @@ from tmm_prob.estimators.factor_graph import FactorGraphEstimator  # noqa: E402
 from tmm_prob.experiments import class_sizes_m, person_model  # noqa: E402
 from tmm_prob.human.deterministic import DeterministicHumanBelief  # noqa: E402
 from tmm_prob.human.inference import HumanBeliefInference, HumanInferenceParams  # noqa: E402
+from tmm_prob.human.rendered import RenderedView, RenderedViewParams  # noqa: E402
 from tmm_prob.human.trajectory import trajectory_from_poses  # noqa: E402
 from tmm_prob.metrics import coverage, expected_smcc, smcc_per_object  # noqa: E402
 from tmm_prob.perception import GroundTruthPerception  # noqa: E402
@@ -88,11 +89,13 @@ def brier(p: dict[str, float], truth: dict[str, bool]) -> float:
 
 
 def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float, rate_hz: float = 10.0,
-             overrides: dict | None = None) -> list[dict]:
+             overrides: dict | None = None, cone_only: bool = False) -> list[dict]:
     """All pipelines on one episode; one result row per trajectory mode.
 
     ``overrides`` replaces fields of the probabilistic pipeline's :class:`HumanInferenceParams`
-    (e.g. ``{"gaze_hypotheses": 0}``); the deterministic baseline ignores them.
+    (e.g. ``{"gaze_hypotheses": 0}``); the deterministic baseline ignores them.  The probabilistic
+    pipeline renders the person's view from the house mesh under each gaze hypothesis
+    (:class:`~tmm_prob.human.rendered.RenderedView`); ``cone_only`` gives it the baseline's cone instead.
     """
     t_start = time.time()
     sim = SimParams()
@@ -111,12 +114,15 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
     robot = FactorGraphEstimator()
     robot.initialize(ep.initial_robot_belief)
     perception = GroundTruthPerception()
+    view = None if cone_only else RenderedView(ep.household.static_mesh(), camera, class_sizes_m(),
+                                               RenderedViewParams(min_pixels=sim.min_object_pixels))
     pipes = {}
     for mode in modes:
         params = person_params(camera, sim, mode)
         prob_params = replace(params, **(overrides or {}))
         pipes[(mode, "prob")] = HumanBeliefInference(robot, ep.grid, prob_params, sight_grid=sgrid,
-                                                     class_range_m=ranges, class_size_m=class_sizes_m())
+                                                     class_range_m=ranges, class_size_m=class_sizes_m(),
+                                                     rendered_view=view)
         pipes[(mode, "det")] = DeterministicHumanBelief(robot, ep.grid, params, sight_grid=sgrid,
                                                         class_range_m=ranges)
     for p in pipes.values():
@@ -237,6 +243,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gaze-hypotheses", type=int, default=None,
                         help="override HumanInferenceParams.gaze_hypotheses of the probabilistic pipeline "
                              "(0: every path sample an independent chance)")
+    parser.add_argument("--cone", action="store_true",
+                        help="the probabilistic pipeline's gaze hypotheses use the baseline's cone instead of the "
+                             "view rendered from the house mesh")
+    parser.add_argument("--no-surface", action="store_true",
+                        help="the probabilistic pipeline places what the person sees at the object's centre "
+                             "(HumanInferenceParams.perceived_surface=False), as the baseline does")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     for name in ("tmm_prob",):
@@ -245,12 +257,14 @@ def main(argv: list[str] | None = None) -> int:
     duration = 12.0 if args.quick else args.duration
     modes = args.modes.split(",")
     overrides = {} if args.gaze_hypotheses is None else {"gaze_hypotheses": args.gaze_hypotheses}
+    if args.no_surface:
+        overrides["perceived_surface"] = False
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []
     for seed in seeds:
-        rows.extend(run_seed(seed, duration, modes, args.eval_every_s, overrides=overrides))
-        _write(args.out, rows, seeds, duration, modes, overrides)
-    summary = _write(args.out, rows, seeds, duration, modes, overrides)
+        rows.extend(run_seed(seed, duration, modes, args.eval_every_s, overrides=overrides, cone_only=args.cone))
+        _write(args.out, rows, seeds, duration, modes, overrides, args.cone)
+    summary = _write(args.out, rows, seeds, duration, modes, overrides, args.cone)
     for mode, s in summary["summary"].items():
         print(f"[{mode}] SMCC prob {s['smcc_prob_mean']:.3f} vs det {s['smcc_det_mean']:.3f} m/object "
               f"(ratio {s['smcc_ratio_prob_over_det']:.3f}); Brier {s['brier_prob']:.3f} vs {s['brier_det']:.3f}; "
@@ -259,7 +273,8 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _write(out: Path, rows: list[dict], seeds, duration, modes, overrides: dict | None = None) -> dict:
+def _write(out: Path, rows: list[dict], seeds, duration, modes, overrides: dict | None = None,
+           cone_only: bool = False) -> dict:
     flat_keys = [k for k in rows[0] if not isinstance(rows[0][k], dict)]
     with open(out / "per_seed.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=flat_keys)
@@ -268,7 +283,7 @@ def _write(out: Path, rows: list[dict], seeds, duration, modes, overrides: dict 
             w.writerow({k: r[k] for k in flat_keys})
     summary = {
         "config": {"seeds": seeds, "duration_s": duration, "modes": modes, "scenario": "ParentsAreOut",
-                   "perception": "ground_truth",
+                   "perception": "ground_truth", "view": "cone" if cone_only else "rendered",
                    "params": asdict(replace(HumanInferenceParams(), **(overrides or {})))},
         "summary": summarise(rows),
         "per_seed": rows,

@@ -18,6 +18,11 @@ the eyes, ``enclosed_above_eye`` — and per elevation band:
 * per episode, over the objects moved before the walk (ParentsAreOut): the
   same for "ever in the cone" against "ever seen" — what decides ``β_human``.
 
+The same for the probabilistic pipeline's view under one gaze hypothesis,
+:class:`~tmm_prob.human.rendered.RenderedView` (the house mesh and every object as a box of
+its class size at ``β_robot``, ray cast; at least ``min_object_pixels``), at the true head
+pose and pitch.
+
 Usage::
 
     python experiments/visibility_reliability.py --seeds 0-9 --out results/visibility_reliability
@@ -45,6 +50,8 @@ for p in (ROOT, ROOT / "experiments"):
 
 from human_inference_acceptance import _seeds, class_ranges, person_params, sight_grid  # noqa: E402
 
+from tmm_prob.experiments import class_sizes_m  # noqa: E402
+from tmm_prob.human.rendered import RenderedView, RenderedViewParams  # noqa: E402
 from tmm_prob.human.visibility import VisibilityModel  # noqa: E402
 from tmm_prob.sim.simulator import SimParams, simulate  # noqa: E402
 from tmm_prob.world.geometry import yaw_of  # noqa: E402
@@ -71,6 +78,12 @@ def run_seed(seed: int, duration_s: float = 60.0) -> dict:
     obj_range = np.array([ranges.get(ep.initial_robot_belief[oid].cls, params.visibility.range_m) for oid in ids])
     enclosed = np.asarray(sgrid.is_blocked(pos[:, :2]), dtype=bool)
     moved = ep.moved_mask()
+    view = RenderedView(ep.household.static_mesh(), camera, class_sizes_m(),
+                        RenderedViewParams(min_pixels=sim.min_object_pixels))
+    view.set_objects(pos, [ep.initial_robot_belief[oid].cls for oid in ids])
+    all_pairs = (np.zeros(len(ids), dtype=int), np.arange(len(ids)))
+    rend_cat = {c: {"tp": 0, "fp": 0, "fn": 0} for c in CATEGORIES}
+    ever_rend = np.zeros(len(ids), dtype=bool)
     per_cat = {c: {"tp": 0, "fp": 0, "fn": 0} for c in CATEGORIES}
     per_band = {f"{lo:g}..{hi:g}": {"tp": 0, "fp": 0, "fn": 0} for lo, hi in ELEVATION_BANDS}
     ever_cone = np.zeros(len(ids), dtype=bool)
@@ -80,6 +93,10 @@ def run_seed(seed: int, duration_s: float = 60.0) -> dict:
         T = st.person_T_world_cam
         eye = T[:3, 3]
         cone = model.visible(eye[None], np.array([yaw_of(T)]), pos, object_range_m=obj_range)[0]
+        pitch = float(np.arcsin(np.clip(T[2, 2], -1.0, 1.0)))  # the optical axis' elevation
+        rend = view.views(eye[None], np.array([yaw_of(T)]), np.zeros((1, 1)), np.full((1, 1), pitch),
+                          *all_pairs)[0]
+        ever_rend |= rend
         seen = np.zeros(len(ids), dtype=bool)
         seen[[index[oid] for oid in st.visible_to_person]] = True
         above = pos[:, 2] > eye[2]
@@ -93,15 +110,20 @@ def run_seed(seed: int, duration_s: float = 60.0) -> dict:
                 per_cat[name][key] += int((mask & (cat == c)).sum())
             for lo, hi in ELEVATION_BANDS:
                 per_band[f"{lo:g}..{hi:g}"][key] += int((mask & (elev >= lo) & (elev < hi)).sum())
-    episode = {}
+        for key, mask in (("tp", rend & seen), ("fp", rend & ~seen), ("fn", ~rend & seen)):
+            for c, name in enumerate(CATEGORIES):
+                rend_cat[name][key] += int((mask & (cat == c)).sum())
+    episode, episode_rend = {}, {}
     ecat = np.where(~enclosed, 0, np.where(above_ever, 2, 1))
     for c, name in enumerate(CATEGORIES):
         m = moved & (ecat == c)
-        episode[name] = {"tp": int((m & ever_cone & ever_seen).sum()), "fp": int((m & ever_cone & ~ever_seen).sum()),
-                         "fn": int((m & ~ever_cone & ever_seen).sum()), "n_objects": int(m.sum())}
+        for out, ever in ((episode, ever_cone), (episode_rend, ever_rend)):
+            out[name] = {"tp": int((m & ever & ever_seen).sum()), "fp": int((m & ever & ~ever_seen).sum()),
+                         "fn": int((m & ~ever & ever_seen).sum()), "n_objects": int(m.sum())}
     return {"seed": seed, "duration_s": duration_s, "n_objects": len(ids), "n_enclosed": int(enclosed.sum()),
             "n_moved": int(moved.sum()),
-            "per_step": per_cat, "per_step_by_elevation": per_band, "per_episode_moved": episode}
+            "per_step": per_cat, "per_step_by_elevation": per_band, "per_episode_moved": episode,
+            "per_step_rendered": rend_cat, "per_episode_moved_rendered": episode_rend}
 
 
 def _rates(c: dict) -> dict:
@@ -113,7 +135,8 @@ def _rates(c: dict) -> dict:
 def summarise(rows: list[dict]) -> dict:
     """Counts summed over seeds, with precision and recall per group."""
     out = {}
-    for table in ("per_step", "per_step_by_elevation", "per_episode_moved"):
+    for table in ("per_step", "per_step_by_elevation", "per_episode_moved", "per_step_rendered",
+                  "per_episode_moved_rendered"):
         groups = rows[0][table]
         out[table] = {g: _rates({k: sum(r[table][g][k] for r in rows) for k in rows[0][table][g]}) for g in groups}
     return out
@@ -130,6 +153,13 @@ def markdown(summary: dict, seeds: list[int], command: str) -> str:
         lines.append(f"| {g} | {s['precision']:.3f} | {s['recall']:.3f} | {e['precision']:.3f} | {e['recall']:.3f} |")
     for g, s in summary["per_step_by_elevation"].items():
         lines.append(f"| elevation {g}° | {s['precision']:.3f} | {s['recall']:.3f} | | |")
+    lines += ["", "The probabilistic pipeline's view under one gaze hypothesis (`RenderedView`: the house mesh and the "
+              "objects as boxes of their class sizes, ray cast), at the same true head poses and pitches:", "",
+              "| group | per step: P(seen \\| in view) | P(in view \\| seen) | moved objects over the episode: "
+              "P(seen \\| in view) | P(in view \\| seen) |", "|---|---|---|---|---|"]
+    for g in CATEGORIES:
+        s, e = summary["per_step_rendered"][g], summary["per_episode_moved_rendered"][g]
+        lines.append(f"| {g} | {s['precision']:.3f} | {s['recall']:.3f} | {e['precision']:.3f} | {e['recall']:.3f} |")
     return "\n".join(lines)
 
 

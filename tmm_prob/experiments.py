@@ -496,15 +496,24 @@ def class_sizes_m() -> dict[str, list[float]]:
 
 
 def make_human_pipeline(kind: str, robot_estimator, grid: OccupancyGrid, trajectory: str, camera,
-                        sight_grid: OccupancyGrid | None = None, min_pixels: int = 20):
-    """The human-belief pipeline of a variant (probabilistic or the deterministic baseline), on identical settings."""
+                        sight_grid: OccupancyGrid | None = None, min_pixels: int = 20, house_mesh=None):
+    """The human-belief pipeline of a variant (probabilistic or the deterministic baseline), on identical settings.
+
+    The probabilistic person model places what the person sees on its visible surface (the class sizes)
+    and, given the house as a triangle mesh (``house_mesh``, the robot's 3-D map), renders the
+    person's view from it under each gaze hypothesis; the baseline keeps the paper's cone.
+    """
     from .human.deterministic import DeterministicHumanBelief
     from .human.inference import HumanBeliefInference
+    from .human.rendered import RenderedView, RenderedViewParams
 
     params, ranges = person_model(camera, min_pixels, trajectory)
-    if kind == "factor_graph":  # the probabilistic person model places what they see on its visible surface
+    if kind == "factor_graph":
+        sizes = class_sizes_m()
+        view = (None if house_mesh is None else
+                RenderedView(house_mesh, camera, sizes, RenderedViewParams(min_pixels=min_pixels)))
         return HumanBeliefInference(robot_estimator, grid, params, sight_grid=sight_grid, class_range_m=ranges,
-                                    class_size_m=class_sizes_m())
+                                    class_size_m=sizes, rendered_view=view)
     return DeterministicHumanBelief(robot_estimator, grid, params, sight_grid=sight_grid, class_range_m=ranges)
 
 
@@ -561,6 +570,7 @@ def run_variants(
     grid = stream.grid
     # walls and tall furniture block sight at eye level; low furniture blocks walking only
     sight_grid = stream.household.occupancy_grid(grid.resolution, min_height_m=1.5)
+    house_mesh = stream.household.static_mesh()  # the robot's 3-D map of the house (walls, floor, furniture)
     from .world.geometry import CameraIntrinsics
 
     camera = CameraIntrinsics.from_dict(stream.config["camera"])
@@ -576,7 +586,7 @@ def run_variants(
     humans = {}
     for v in variants:
         h = make_human_pipeline(v.estimator, robots[(v.estimator, v.detection)], grid, v.trajectory, camera,
-                                sight_grid, min_pixels)
+                                sight_grid, min_pixels, house_mesh)
         h.initialize(stream.initial_person_belief)
         humans[v] = h
 

@@ -41,7 +41,15 @@ def test_quick_run_counts_the_cone_against_the_rendered_view(tmp_path, capsys):
     assert row["n_moved"] > 0 and sum(c["n_objects"] for c in episode.values()) == row["n_moved"]
     for c in episode.values():
         assert c["tp"] + c["fp"] + c["fn"] <= c["n_objects"]
-    assert "| open |" in capsys.readouterr().out
+    # the rendered view is counted on the same steps: everything the person saw is a tp or an fn of both views
+    rend = row["per_step_rendered"]
+    for c in mod.CATEGORIES:
+        assert rend[c]["tp"] + rend[c]["fn"] == steps[c]["tp"] + steps[c]["fn"]
+    assert rend["open"]["tp"] > 0
+    rend_ep = row["per_episode_moved_rendered"]
+    assert all(rend_ep[c]["n_objects"] == episode[c]["n_objects"] for c in mod.CATEGORIES)
+    out = capsys.readouterr().out
+    assert "| open |" in out and "RenderedView" in out
 
 
 def test_rates_of_empty_groups_are_nan_not_errors():

@@ -18,6 +18,7 @@ from .inference import (
     SightingPipeline,
     human_factor_graph_params,
 )
+from .rendered import RenderedView, RenderedViewParams
 from .tracking import PersonTrack, TrackParams, TrackState, clean_sighting
 from .trajectory import (
     FreeSpace,
@@ -36,6 +37,7 @@ from .visibility import (
     class_ranges_for_camera,
     params_for_camera,
     visibility_weights,
+    visible_surface_offset,
 )
 
 __all__ = [
@@ -63,4 +65,7 @@ __all__ = [
     "visibility_weights",
     "params_for_camera",
     "class_ranges_for_camera",
+    "visible_surface_offset",
+    "RenderedView",
+    "RenderedViewParams",
 ]

@@ -20,7 +20,12 @@ The pipeline (DESIGN section 5), run on every sighting of the person:
    turned by the hypothesis' offset — so all the uncertainty is in where the
    person looked, and the graded weight ``w[sample, object]``
    (:mod:`~tmm_prob.human.visibility`: field of view x range x occlusion) is
-   its average over the hypotheses.  With ``gaze_hypotheses=0`` the graded
+   its average over the hypotheses.  Given a
+   :class:`~tmm_prob.human.rendered.RenderedView` (the robot's 3-D map of the
+   house), the sharp view under a hypothesis is rendered instead: an object is
+   in view when it covers enough pixels of the view turned by the hypothesis'
+   offset and pitched by its pitch (3-D occlusion, size and distance, looking
+   down while standing).  With ``gaze_hypotheses=0`` the graded
    weights themselves are used, corrected for the time each sample stands
    for, ``v_eff = 1 - (1 - w) ** (dwell / glance_s)``;
 4. per object the probability that the person noticed it since it last moved,
@@ -90,6 +95,7 @@ from .trajectory import (
     trajectory_at_sighting,
     trajectory_between,
 )
+from .rendered import RenderedView
 from .visibility import VisibilityModel, VisibilityParams, visible_surface_offset
 
 __all__ = ["TRAJECTORY_MODES", "HumanInferenceParams", "HumanBeliefInference", "SightingPipeline",
@@ -408,6 +414,11 @@ class HumanBeliefInference(SightingPipeline):
     class_size_m : mapping of str to sequence of 3 floats, optional
         Per-class box size (x, y, z), metres: where on an object the person's view places it
         (``params.perceived_surface``).  Classes not in it are placed at their centre.
+    rendered_view : RenderedView, optional
+        The person's view rendered from the robot's 3-D map (:mod:`~tmm_prob.human.rendered`):
+        under each gaze hypothesis an object is in view when it covers enough pixels of it, instead
+        of the baseline's cone (fixed pitch, per-class range, 2-D ray cast).  The 2-D model still
+        picks the candidate pairs.
 
     Attributes
     ----------
@@ -440,9 +451,13 @@ class HumanBeliefInference(SightingPipeline):
         class_range_m: Mapping[str, float] | None = None,
         fg_params: Any = None,
         class_size_m: Mapping[str, Sequence[float]] | None = None,
+        rendered_view: RenderedView | None = None,
     ) -> None:
         super().__init__(robot_estimator, grid, params, sight_grid, class_range_m)
         self._fg_params = fg_params
+        if rendered_view is not None and not isinstance(rendered_view, RenderedView):
+            raise InputTypeError(f"rendered_view must be a RenderedView, got {type(rendered_view).__name__}")
+        self.rendered_view = rendered_view
         from ..validation import check_array
 
         self.class_size_m = {} if class_size_m is None else {
@@ -483,6 +498,9 @@ class HumanBeliefInference(SightingPipeline):
         self._u = np.concatenate([e, -e])  # the hypotheses' unit view offsets (redrawn at the first sample)
         z = self._rng.standard_normal(half)
         self._range_scale = np.exp(self.params.range_log_sigma * np.concatenate([z, -z]))  # per hypothesis
+        if self.rendered_view is not None:  # each hypothesis' pitch while standing (own stream: the rest unchanged)
+            lo, hi = self.rendered_view.params.stand_pitch_range_rad
+            self._stand_pitch = np.random.default_rng([self.params.seed, 1]).uniform(lo, hi, max(self._n_hyp, 1))
         self._u_t: float | None = None
         # log Π (1 - v) since the object's last move (or since the start), per gaze hypothesis
         self._log_unseen = np.zeros((max(self._n_hyp, 1), n))
@@ -548,6 +566,12 @@ class HumanBeliefInference(SightingPipeline):
             sigma = self._view_sigma(traj)
             v = (f.other[order] * self.visibility.fov_window(f.bearing[order], sigma[pose]))[None, :]
             v = np.where(v >= self.visibility.params.min_weight, v, 0.0)  # as in VisibilityModel.weights
+        elif self.rendered_view is not None:
+            # under one hypothesis the view is sharp: what covers enough pixels of its rendered view
+            rv = self.rendered_view
+            rv.set_objects(pos, self.cls)
+            pitches = rv.pitches(traj, self._stand_pitch, float(np.hypot(*self.track.state().velocity)))
+            v = rv.views(traj.eyes, traj.headings, offsets, pitches, pose, obj).astype(float)
         else:
             # under one hypothesis the view is sharp — the deterministic cone turned by the hypothesis' view
             # offset, its ranges scaled by the hypothesis' acuity: in view or not

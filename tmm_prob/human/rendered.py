@@ -1,0 +1,235 @@
+"""The person's view rendered from the robot's 3-D map: which objects cover enough pixels under each gaze hypothesis.
+
+The baseline's view is a cone: fixed pitch, a per-class range, a ray cast on
+the 2-D sight grid.  A person sees an object when it covers enough of their
+view — which depends on its size and distance, on what stands in front of it
+in 3-D (shelf boards, other objects, a cabinet's sides) and on where they
+look, also up and down.  :class:`RenderedView` ray casts the robot's 3-D map
+— the house as a triangle mesh plus every object of ``β_robot`` as a box of
+its class size at its estimated place — from each trajectory sample, over a
+window wide enough for every gaze hypothesis, with
+``open3d.t.geometry.RaycastingScene``; under one hypothesis (a view offset in
+yaw and a pitch) an object is in view when the rays that hit it inside that
+hypothesis' field of view stand for at least ``min_pixels`` pixels of the
+person's camera.  Rays are cast every ``step_px`` pixels, each standing for
+``step_px²`` pixels (the central pixel's solid angle).
+
+Where the eyes point up or down is uncertain too: while the person walks
+(path speed at least ``slow_speed_m_s``) the pitch is ``walk_pitch_rad``;
+while they stand, people look at the furniture in front of them, and each
+hypothesis has its own pitch, drawn once (seeded) uniformly in
+``stand_pitch_range_rad``.
+
+The counts per object over each hypothesis' window come from a per-object
+summed-area table of the rays, so a sample costs one ray cast and a few array
+operations whatever the number of hypotheses.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputTypeError, ValidationError
+from ..validation import check_array, check_positive
+
+__all__ = ["RenderedViewParams", "RenderedView", "box_triangles"]
+
+_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+# 12 triangles over the 8 corners (index = 4 * (x > 0) + 2 * (y > 0) + (z > 0))
+_BOX_TRIS = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], dtype=np.int64)
+_NO_HIT = np.iinfo(np.uint32).max
+
+
+@dataclass(frozen=True)
+class RenderedViewParams:
+    """Parameters of :class:`RenderedView`.
+
+    Attributes
+    ----------
+    min_pixels : int
+        Pixels an object needs in the person's view to count as seen.
+    step_px : float
+        Ray spacing, pixels of the person's camera (each ray stands for ``step_px²`` pixels).
+    walk_pitch_rad : float
+        Pitch of the view while walking, radians (negative: down).
+    stand_pitch_range_rad : (float, float)
+        Range the hypotheses' pitches are drawn from while the person stands, radians.
+    slow_speed_m_s : float
+        Below this path speed the person counts as standing, m/s.
+    """
+
+    min_pixels: int = 20
+    step_px: float = 4.0
+    walk_pitch_rad: float = -0.3
+    stand_pitch_range_rad: tuple[float, float] = (-0.9, -0.2)
+    slow_speed_m_s: float = 0.3
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.min_pixels, (int, np.integer)) and self.min_pixels >= 1):
+            raise ValidationError(f"min_pixels must be an integer >= 1, got {self.min_pixels!r}")
+        check_positive(self.step_px, "step_px")
+        check_positive(self.slow_speed_m_s, "slow_speed_m_s", allow_zero=True)
+        lo, hi = self.stand_pitch_range_rad
+        if not (-math.pi / 2 < lo <= hi < math.pi / 2):
+            raise ValidationError(f"stand_pitch_range_rad must be (lo, hi) with -pi/2 < lo <= hi < pi/2, "
+                                  f"got {self.stand_pitch_range_rad!r}")
+        if not -math.pi / 2 < self.walk_pitch_rad < math.pi / 2:
+            raise ValidationError(f"walk_pitch_rad must be in (-pi/2, pi/2), got {self.walk_pitch_rad!r}")
+
+
+def box_triangles(centres: np.ndarray, sizes_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned boxes as one triangle mesh: vertices (8K, 3) and triangles (12K, 3); box ``k`` owns
+    triangles ``12k .. 12k + 11``."""
+    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+    sizes = np.asarray(sizes_m, dtype=float).reshape(-1, 3)
+    v = centres[:, None, :] + 0.5 * sizes[:, None, :] * _CORNERS[None]
+    t = _BOX_TRIS[None] + 8 * np.arange(len(centres))[:, None, None]
+    return v.reshape(-1, 3), t.reshape(-1, 3)
+
+
+class RenderedView:
+    """Which objects of the robot's 3-D map a person sees from trajectory samples, per gaze hypothesis.
+
+    Parameters
+    ----------
+    house_mesh : object with ``vertices`` (V, 3) and ``triangles`` (T, 3)
+        The house as a triangle mesh, world frame, metres (walls, floor, furniture) — the robot's map.
+    camera : CameraIntrinsics
+        The person's view as a pinhole camera (its fields of view and focal length).
+    class_size_m : mapping of str to sequence of 3 floats
+        Box size per class, metres (objects of other classes are not rendered and never seen).
+    params : RenderedViewParams, optional
+    """
+
+    def __init__(self, house_mesh, camera, class_size_m: Mapping[str, Sequence[float]],
+                 params: RenderedViewParams | None = None) -> None:
+        if not (hasattr(house_mesh, "vertices") and hasattr(house_mesh, "triangles")):
+            raise InputTypeError(f"house_mesh must have vertices and triangles, got {type(house_mesh).__name__}")
+        if params is not None and not isinstance(params, RenderedViewParams):
+            raise InputTypeError(f"params must be RenderedViewParams, got {type(params).__name__}")
+        self.params = params or RenderedViewParams()
+        self._house_v = check_array(house_mesh.vertices, "house_mesh.vertices", shape=(None, 3))
+        tri = np.asarray(house_mesh.triangles)
+        if tri.ndim != 2 or tri.shape[1] != 3 or (len(tri) and (tri.min() < 0 or tri.max() >= len(self._house_v))):
+            raise ValidationError(f"house_mesh.triangles must be (T, 3) indices into the vertices, got shape {tri.shape}")
+        self._house_t = tri.astype(np.int64)
+        fx, fy = float(camera.fx), float(camera.fy)
+        self.fx = fx
+        self.hfov_rad = 2.0 * math.atan(camera.width / (2.0 * fx))
+        self.vfov_rad = 2.0 * math.atan(camera.height / (2.0 * fy))
+        self.class_size_m = {str(k): check_array(v, f"class_size_m[{k!r}]", shape=(3,)) for k, v in
+                             class_size_m.items()}
+        self._key: bytes | None = None
+        self._scene = None
+        self._n_objects = 0
+        self.stats = {"scene_builds": 0, "samples_rendered": 0, "rays": 0}
+
+    # ------------------------------------------------------------------ scene
+    def set_objects(self, positions: np.ndarray, classes: Sequence[str]) -> None:
+        """The objects to render (``β_robot`` means, (M, 3), and their classes); rebuilt only when they change."""
+        positions = check_array(positions, "positions", shape=(None, 3))
+        if len(classes) != len(positions):
+            raise ValidationError(f"classes must have one entry per position ({len(positions)}), got {len(classes)}")
+        sizes = np.array([self.class_size_m.get(c, np.zeros(3)) for c in classes]).reshape(-1, 3)
+        key = np.round(positions, 3).tobytes() + sizes.tobytes()
+        if key == self._key:
+            return
+        import open3d as o3d
+
+        bv, bt = box_triangles(positions, sizes)
+        verts = np.concatenate([self._house_v, bv]).astype(np.float32)
+        tris = np.concatenate([self._house_t, bt + len(self._house_v)]).astype(np.uint32)
+        scene = o3d.t.geometry.RaycastingScene()
+        scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(verts)), o3d.core.Tensor(np.ascontiguousarray(tris)))
+        self._o3d = o3d
+        self._scene = scene
+        self._key = key
+        self._n_objects = len(positions)
+        self._sized = np.any(sizes > 0, axis=1)
+        self.stats["scene_builds"] += 1
+
+    # ------------------------------------------------------------------ views
+    def pitches(self, traj, hypothesis_pitch: np.ndarray, speed_m_s: float = 0.0) -> np.ndarray:
+        """Per hypothesis and sample (K, N), the view's pitch: walking pitch, or the hypothesis' own while standing.
+
+        The speed along the path decides; a single sample (or samples at one time) takes ``speed_m_s``
+        (e.g. the person track's).
+        """
+        speed = np.full(len(traj), float(speed_m_s))
+        if len(traj) > 1 and np.all(np.diff(traj.times) > 0):
+            speed = np.hypot(*np.gradient(traj.eyes[:, :2], traj.times, axis=0).T)
+        standing = speed < self.params.slow_speed_m_s
+        return np.where(standing[None, :], np.asarray(hypothesis_pitch, dtype=float)[:, None],
+                        self.params.walk_pitch_rad)
+
+    def views(self, eyes: np.ndarray, headings: np.ndarray, offsets: np.ndarray, pitches: np.ndarray,
+              pose: np.ndarray, obj: np.ndarray) -> np.ndarray:
+        """Whether object ``obj[p]`` is in view from sample ``pose[p]`` under each hypothesis.
+
+        Parameters
+        ----------
+        eyes : ndarray, shape (N, 3)
+        headings : ndarray, shape (N,)
+            Yaw of each sample's view, radians.
+        offsets : ndarray, shape (K, N)
+            Each hypothesis' yaw offset from the heading, radians.
+        pitches : ndarray, shape (K, N)
+            Each hypothesis' pitch, radians.
+        pose, obj : ndarray of int, shape (P,)
+            The sample x object pairs to decide (``obj`` indexes the objects of :meth:`set_objects`).
+
+        Returns
+        -------
+        ndarray of bool, shape (K, P)
+        """
+        if self._scene is None:
+            raise ValidationError("RenderedView: call set_objects() before views()")
+        o3d = self._o3d
+        K = offsets.shape[0]
+        out = np.zeros((K, len(pose)), dtype=bool)
+        if len(pose) == 0:
+            return out
+        d = self.params.step_px / self.fx
+        half_h, half_v = self.hfov_rad / 2.0, self.vfov_rad / 2.0
+        scale = self.params.step_px**2
+        order = np.argsort(pose, kind="stable")
+        bounds = np.flatnonzero(np.r_[True, pose[order][1:] != pose[order][:-1], True])
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            sel = order[a:b]
+            i = int(pose[sel[0]])
+            off, pk = offsets[:, i], pitches[:, i]
+            y0, y1 = float(off.min()) - half_h, float(off.max()) + half_h
+            p0, p1 = max(float(pk.min()) - half_v, -math.pi / 2 + 1e-3), min(float(pk.max()) + half_v, math.pi / 2 - 1e-3)
+            ny, nz = int(math.ceil((y1 - y0) / d)) + 1, int(math.ceil((p1 - p0) / d)) + 1
+            yaws, pit = np.linspace(y0, y1, ny), np.linspace(p0, p1, nz)
+            Y, P = np.meshgrid(yaws + float(headings[i]), pit)
+            cp = np.cos(P)
+            dirs = np.stack([cp * np.cos(Y), cp * np.sin(Y), np.sin(P)], axis=-1).reshape(-1, 3)
+            rays = np.concatenate([np.broadcast_to(eyes[i], dirs.shape), dirs], axis=1).astype(np.float32)
+            prim = self._scene.cast_rays(o3d.core.Tensor(rays))["primitive_ids"].numpy().astype(np.int64)
+            self.stats["samples_rendered"] += 1
+            self.stats["rays"] += len(rays)
+            n_house = len(self._house_t)
+            hit = (prim >= n_house) & (prim != _NO_HIT)
+            wanted, local = np.unique(obj[sel], return_inverse=True)
+            remap = np.full(self._n_objects, -1)
+            remap[wanted] = np.arange(len(wanted))
+            ob = np.full(len(prim), -1)
+            ob[hit] = remap[(prim[hit] - n_house) // 12]
+            keep = np.flatnonzero(ob >= 0)
+            table = np.zeros((nz + 1, ny + 1, len(wanted)))
+            np.add.at(table, (keep // ny + 1, keep % ny + 1, ob[keep]), 1.0)
+            table = table.cumsum(axis=0).cumsum(axis=1)  # summed-area table per object
+            c0 = np.searchsorted(yaws, off - half_h)
+            c1 = np.searchsorted(yaws, off + half_h, side="right")
+            r0 = np.searchsorted(pit, pk - half_v)
+            r1 = np.searchsorted(pit, pk + half_v, side="right")
+            cnt = (table[r1, c1][:, local] - table[r0, c1][:, local] - table[r1, c0][:, local]
+                   + table[r0, c0][:, local])
+            out[:, sel] = cnt * scale >= self.params.min_pixels
+        return out
