@@ -80,32 +80,10 @@ def _median_ms(fn, repeats: int) -> tuple[float, list[float]]:
     return float(np.median(times)), times
 
 
-def grid_mesh(grid: OccupancyGrid, height_m: float = 2.5):
-    """The grid's blocked cells extruded to ``height_m`` (one box per run of blocked cells in a row), plus a floor."""
-    from types import SimpleNamespace
-
-    from tmm_prob.human.rendered import box_triangles
-
-    res = grid.resolution
-    centres, sizes = [], []
-    for r, row in enumerate(grid.blocked):
-        edges = np.flatnonzero(np.diff(np.r_[0, row.astype(np.int8), 0]))
-        for a, b in zip(edges[::2], edges[1::2]):
-            x0, y0 = grid.cell_to_world(np.array([[a, r]]))[0] - res / 2
-            centres.append((x0 + (b - a) * res / 2, y0 + res / 2, height_m / 2))
-            sizes.append(((b - a) * res, res, height_m))
-    w, h = grid.shape[1] * res, grid.shape[0] * res
-    o = grid.cell_to_world(np.array([[0, 0]]))[0] - res / 2
-    centres.append((o[0] + w / 2, o[1] + h / 2, -0.05))
-    sizes.append((w, h, 0.1))
-    v, t = box_triangles(np.array(centres), np.array(sizes))
-    return SimpleNamespace(vertices=v, triangles=t)
-
-
 def _rendered_view_ms(grid, eyes, headings, objects, offsets, rng, n_samples: int, repeats: int):
     """Median ms per trajectory sample of the view rendered from the house mesh under the gaze hypotheses
     (the simulated person's camera, objects as 10-30 cm boxes), and the candidate pairs per sample."""
-    from tmm_prob.human.rendered import RenderedView
+    from tmm_prob.human.rendered import RenderedView, grid_mesh
     from tmm_prob.world.geometry import CameraIntrinsics
 
     cam = CameraIntrinsics(277.128, 277.128, 160.0, 120.0, 320, 240)

@@ -352,31 +352,16 @@ def test_class_sizes_are_validated(flat):
         HumanBeliefInference(_robot(), flat, PARAMS, class_size_m={"mug": (0.1, -0.1, 0.1)})
 
 
-def _flat_mesh():
-    """The two-room flat of the conftest as a mesh: a floor, four outer walls and the middle wall with its door."""
-    from types import SimpleNamespace
-
-    from tmm_prob.human.rendered import box_triangles
-
-    h = 2.5
-    boxes = [((4.0, 2.0, -0.05), (8.0, 4.0, 0.1)),
-             ((4.0, 0.05, h / 2), (8.0, 0.1, h)), ((4.0, 3.95, h / 2), (8.0, 0.1, h)),
-             ((0.05, 2.0, h / 2), (0.1, 4.0, h)), ((7.95, 2.0, h / 2), (0.1, 4.0, h)),
-             ((4.0, 0.75, h / 2), (0.1, 1.5, h)), ((4.0, 3.25, h / 2), (0.1, 1.5, h))]
-    v, t = box_triangles(np.array([c for c, _ in boxes]), np.array([s for _, s in boxes]))
-    return SimpleNamespace(vertices=v, triangles=t)
-
-
 def test_rendered_view_sees_what_is_ahead_and_not_what_is_behind(flat):
     pytest.importorskip("open3d")
-    from tmm_prob.human.rendered import RenderedView
+    from tmm_prob.human.rendered import RenderedView, grid_mesh
     from tmm_prob.world.geometry import CameraIntrinsics
 
     sizes = {"mug": (0.1, 0.1, 0.12), "book": (0.24, 0.17, 0.04), "plate": (0.25, 0.25, 0.03)}
     cam = CameraIntrinsics(120.0, 120.0, 160.0, 120.0, 320, 240)  # a wide view (106° x 90°)
     tidy, _ = _beliefs()
     robot = _robot()
-    view = RenderedView(_flat_mesh(), cam, sizes)
+    view = RenderedView(grid_mesh(flat), cam, sizes)
     prob = HumanBeliefInference(robot, flat, PARAMS, class_size_m=sizes, rendered_view=view)
     prob.initialize(tidy)
     for s in _walk():
@@ -387,7 +372,7 @@ def test_rendered_view_sees_what_is_ahead_and_not_what_is_behind(flat):
     assert view.stats["samples_rendered"] > 0 and view.stats["scene_builds"] >= 1
     # the same seed gives the same beliefs
     again = HumanBeliefInference(_robot(), flat, PARAMS, class_size_m=sizes,
-                                 rendered_view=RenderedView(_flat_mesh(), cam, sizes))
+                                 rendered_view=RenderedView(grid_mesh(flat), cam, sizes))
     again.initialize(tidy)
     for s in _walk():
         again.on_sighting(s)

@@ -126,6 +126,8 @@ def test_validation():
         RenderedView(SimpleNamespace(vertices=np.zeros((3, 3)), triangles=np.array([[0, 1, 7]])), CAM, SIZES)
     with pytest.raises(ValidationError, match=r"class_size_m\['mug'\]"):
         RenderedView(_house(), CAM, {"mug": (1.0, 2.0)})
+    with pytest.raises(ValidationError, match=r"class_size_m\['mug'\] must be >= 0"):
+        RenderedView(_house(), CAM, {"mug": (1.0, -2.0, 1.0)})
     with pytest.raises(ValidationError, match="set_objects"):
         _view().views(np.zeros((1, 3)), np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1, dtype=int),
                       np.zeros(1, dtype=int))
@@ -137,3 +139,20 @@ def test_validation():
         with pytest.raises(ValidationError, match=match):
             RenderedViewParams(**kwargs)
     assert math.isclose(_view().hfov_rad, math.radians(60.0), abs_tol=1e-3)
+
+
+def test_grid_mesh_extrudes_the_blocked_cells(flat):
+    from tmm_prob.human.rendered import grid_mesh
+
+    mesh = grid_mesh(flat, height_m=2.0)
+    assert mesh.triangles.shape[1] == 3 and mesh.triangles.max() < len(mesh.vertices)
+    np.testing.assert_allclose(mesh.vertices.min(axis=0), [0.0, 0.0, -0.1], atol=1e-9)
+    np.testing.assert_allclose(mesh.vertices.max(axis=0), [8.0, 4.0, 2.0], atol=1e-9)
+    # the middle wall hides what is behind it; its door does not
+    view = RenderedView(mesh, CAM, SIZES)
+    view.set_objects(np.array([[6.0, 0.8, 1.0], [6.0, 2.0, 1.0]]), ["tv", "tv"])
+    v = view.views(np.array([[2.0, 2.0, 1.6]]), np.zeros(1), np.zeros((1, 1)), np.full((1, 1), -0.2),
+                   np.zeros(2, dtype=int), np.arange(2))
+    assert list(v[0]) == [False, True]
+    with pytest.raises(ValidationError, match="height_m"):
+        grid_mesh(flat, height_m=0.0)

@@ -96,7 +96,7 @@ from .trajectory import (
     trajectory_between,
 )
 from .rendered import RenderedView
-from .visibility import VisibilityModel, VisibilityParams, visible_surface_offset
+from .visibility import VisibilityModel, VisibilityParams, check_class_sizes, visible_surface_offset
 
 __all__ = ["TRAJECTORY_MODES", "HumanInferenceParams", "HumanBeliefInference", "SightingPipeline",
            "human_factor_graph_params"]
@@ -458,13 +458,7 @@ class HumanBeliefInference(SightingPipeline):
         if rendered_view is not None and not isinstance(rendered_view, RenderedView):
             raise InputTypeError(f"rendered_view must be a RenderedView, got {type(rendered_view).__name__}")
         self.rendered_view = rendered_view
-        from ..validation import check_array
-
-        self.class_size_m = {} if class_size_m is None else {
-            str(k): check_array(v, f"class_size_m[{k!r}]", shape=(3,)) for k, v in class_size_m.items()}
-        for k, v in self.class_size_m.items():
-            if np.any(v < 0):
-                raise ValidationError(f"class_size_m[{k!r}] must be >= 0, got {v.tolist()!r}")
+        self.class_size_m = {} if class_size_m is None else check_class_sizes(class_size_m)
 
     def _on_initialize(self, person_initial: BeliefState) -> None:
         from ..estimators.factor_graph import FactorGraphEstimator

@@ -35,8 +35,9 @@ import numpy as np
 
 from ..errors import InputTypeError, ValidationError
 from ..validation import check_array, check_positive
+from .visibility import check_class_sizes
 
-__all__ = ["RenderedViewParams", "RenderedView", "box_triangles"]
+__all__ = ["RenderedViewParams", "RenderedView", "TriangleMesh", "box_triangles", "grid_mesh"]
 
 _CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
 # 12 triangles over the 8 corners (index = 4 * (x > 0) + 2 * (y > 0) + (z > 0))
@@ -92,6 +93,45 @@ def box_triangles(centres: np.ndarray, sizes_m: np.ndarray) -> tuple[np.ndarray,
     return v.reshape(-1, 3), t.reshape(-1, 3)
 
 
+def grid_mesh(grid, height_m: float = 2.5) -> "TriangleMesh":
+    """An occupancy grid's blocked cells extruded to ``height_m`` (one box per run of blocked cells in a row),
+    plus a floor: a house mesh where only a 2-D map exists.
+
+    Parameters
+    ----------
+    grid : OccupancyGrid
+    height_m : float
+        Height of the extruded cells, metres.
+
+    Returns
+    -------
+    TriangleMesh
+        ``vertices`` (V, 3) and ``triangles`` (T, 3), world frame.
+    """
+    height_m = check_positive(height_m, "height_m")
+    res = grid.resolution
+    centres, sizes = [], []
+    for r, row in enumerate(np.asarray(grid.blocked, dtype=bool)):
+        edges = np.flatnonzero(np.diff(np.r_[0, row.astype(np.int8), 0]))
+        for a, b in zip(edges[::2], edges[1::2]):
+            x0, y0 = grid.cell_to_world(np.array([[a, r]]))[0] - res / 2
+            centres.append((x0 + (b - a) * res / 2, y0 + res / 2, height_m / 2))
+            sizes.append(((b - a) * res, res, height_m))
+    w, h = grid.shape[1] * res, grid.shape[0] * res
+    o = grid.cell_to_world(np.array([[0, 0]]))[0] - res / 2
+    centres.append((o[0] + w / 2, o[1] + h / 2, -0.05))
+    sizes.append((w, h, 0.1))
+    return TriangleMesh(*box_triangles(np.array(centres), np.array(sizes)))
+
+
+@dataclass(frozen=True)
+class TriangleMesh:
+    """A triangle mesh: ``vertices`` (V, 3), metres, and ``triangles`` (T, 3) indices."""
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+
+
 class RenderedView:
     """Which objects of the robot's 3-D map a person sees from trajectory samples, per gaze hypothesis.
 
@@ -122,8 +162,7 @@ class RenderedView:
         self.fx = fx
         self.hfov_rad = 2.0 * math.atan(camera.width / (2.0 * fx))
         self.vfov_rad = 2.0 * math.atan(camera.height / (2.0 * fy))
-        self.class_size_m = {str(k): check_array(v, f"class_size_m[{k!r}]", shape=(3,)) for k, v in
-                             class_size_m.items()}
+        self.class_size_m = check_class_sizes(class_size_m)
         self._key: bytes | None = None
         self._scene = None
         self._n_objects = 0

@@ -56,7 +56,7 @@ from ..validation import check_array, check_positive
 from ..world.occupancy import OccupancyGrid
 
 __all__ = ["VisibilityParams", "VisibilityModel", "ViewFactors", "visibility_weights", "binary_visibility",
-           "params_for_camera", "class_ranges_for_camera", "visible_surface_offset"]
+           "params_for_camera", "class_ranges_for_camera", "visible_surface_offset", "check_class_sizes"]
 
 
 @dataclass(frozen=True)
@@ -622,3 +622,14 @@ def visible_surface_offset(centres: np.ndarray, sizes_m: np.ndarray, eyes: np.nd
             num += w[:, None] * off
             den += w
     return np.where(den[:, None] > 0.0, num / np.maximum(den, 1e-300)[:, None], 0.0)
+
+
+def check_class_sizes(class_size_m, name: str = "class_size_m") -> dict[str, np.ndarray]:
+    """A per-class box size mapping, validated: each value 3 non-negative floats (x, y, z), metres."""
+    out = {}
+    for k, v in class_size_m.items():
+        size = check_array(v, f"{name}[{k!r}]", shape=(3,))
+        if np.any(size < 0):
+            raise ValidationError(f"{name}[{k!r}] must be >= 0, got {size.tolist()!r}")
+        out[str(k)] = size
+    return out
