@@ -45,7 +45,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from tmm_prob.estimators.factor_graph import FactorGraphEstimator  # noqa: E402
-from tmm_prob.experiments import class_sizes_m, person_model  # noqa: E402
+from tmm_prob.experiments import class_sizes_m, household_places, person_model  # noqa: E402
 from tmm_prob.human.deterministic import DeterministicHumanBelief  # noqa: E402
 from tmm_prob.human.inference import HumanBeliefInference, HumanInferenceParams  # noqa: E402
 from tmm_prob.human.rendered import RenderedView, RenderedViewParams  # noqa: E402
@@ -89,7 +89,7 @@ def brier(p: dict[str, float], truth: dict[str, bool]) -> float:
 
 
 def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float, rate_hz: float = 10.0,
-             overrides: dict | None = None, cone_only: bool = False) -> list[dict]:
+             overrides: dict | None = None, cone_only: bool = False, household: str = "default") -> list[dict]:
     """All pipelines on one episode; one result row per trajectory mode.
 
     ``overrides`` replaces fields of the probabilistic pipeline's :class:`HumanInferenceParams`
@@ -99,7 +99,7 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
     """
     t_start = time.time()
     sim = SimParams()
-    ep = simulate("ParentsAreOut", seed=seed, duration_s=duration_s, rate_hz=rate_hz, params=sim)
+    ep = simulate("ParentsAreOut", seed=seed, household=household, duration_s=duration_s, rate_hz=rate_hz, params=sim)
     t_sim = time.time() - t_start
     camera = ep.steps[0].person_frame.camera if ep.steps[0].person_frame is not None else ep.steps[0].robot_frame.camera
     sgrid = sight_grid(ep.household, ep.grid.resolution)
@@ -122,7 +122,7 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
         prob_params = replace(params, **(overrides or {}))
         pipes[(mode, "prob")] = HumanBeliefInference(robot, ep.grid, prob_params, sight_grid=sgrid,
                                                      class_range_m=ranges, class_size_m=class_sizes_m(),
-                                                     rendered_view=view)
+                                                     rendered_view=view, places=household_places(ep.household))
         pipes[(mode, "det")] = DeterministicHumanBelief(robot, ep.grid, params, sight_grid=sgrid,
                                                         class_range_m=ranges)
     for p in pipes.values():
@@ -136,9 +136,10 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
     t_pipe = time.time()
     for st in ep.steps:
         obs, sightings = perception.perceive(st.robot_frame)
-        result = robot.update(obs, st.t, st.robot_frame.sensor_view())
+        sensor = st.robot_frame.sensor_view()
+        result = robot.update(obs, st.t, sensor)
         for p in pipes.values():
-            p.observe_robot(result)
+            p.observe_robot(result, sensor)
         for s in sightings:
             n_sightings += 1
             poses = _poses_between(ep.steps, last_sighting_t, s.t) if "ground_truth" in modes else None
@@ -165,6 +166,7 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
         e_mean, e_std = expected_smcc(bp, final.person_belief, n_samples=100, rng=np.random.default_rng(seed))
         rows.append({
             "seed": seed,
+            "household": household,
             "mode": mode,
             "duration_s": duration_s,
             "n_objects": len(ids),
@@ -246,6 +248,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cone", action="store_true",
                         help="the probabilistic pipeline's gaze hypotheses use the baseline's cone instead of the "
                              "view rendered from the house mesh")
+    parser.add_argument("--household", default="default", help="built-in household name or JSON path")
+    parser.add_argument("--no-prism", action="store_true",
+                        help="the probabilistic pipeline follows the shortest path only (HumanInferenceParams.prism=None)")
     parser.add_argument("--no-surface", action="store_true",
                         help="the probabilistic pipeline places what the person sees at the object's centre "
                              "(HumanInferenceParams.perceived_surface=False), as the baseline does")
@@ -259,10 +264,13 @@ def main(argv: list[str] | None = None) -> int:
     overrides = {} if args.gaze_hypotheses is None else {"gaze_hypotheses": args.gaze_hypotheses}
     if args.no_surface:
         overrides["perceived_surface"] = False
+    if args.no_prism:
+        overrides["prism"] = None
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []
     for seed in seeds:
-        rows.extend(run_seed(seed, duration, modes, args.eval_every_s, overrides=overrides, cone_only=args.cone))
+        rows.extend(run_seed(seed, duration, modes, args.eval_every_s, overrides=overrides, cone_only=args.cone,
+                             household=args.household))
         _write(args.out, rows, seeds, duration, modes, overrides, args.cone)
     summary = _write(args.out, rows, seeds, duration, modes, overrides, args.cone)
     for mode, s in summary["summary"].items():

@@ -496,12 +496,16 @@ def class_sizes_m() -> dict[str, list[float]]:
 
 
 def make_human_pipeline(kind: str, robot_estimator, grid: OccupancyGrid, trajectory: str, camera,
-                        sight_grid: OccupancyGrid | None = None, min_pixels: int = 20, house_mesh=None):
+                        sight_grid: OccupancyGrid | None = None, min_pixels: int = 20, house_mesh=None,
+                        places=None, overrides: dict | None = None):
     """The human-belief pipeline of a variant (probabilistic or the deterministic baseline), on identical settings.
 
     The probabilistic person model places what the person sees on its visible surface (the class sizes)
     and, given the house as a triangle mesh (``house_mesh``, the robot's 3-D map), renders the
     person's view from it under each gaze hypothesis; the baseline keeps the paper's cone.
+    ``places`` (:class:`~tmm_prob.human.prism.Places`, e.g. from :func:`household_places`) are the
+    detours of its path hypotheses between sightings; ``overrides`` replaces fields of its
+    :class:`~tmm_prob.human.inference.HumanInferenceParams` (the baseline ignores them).
     """
     from .human.deterministic import DeterministicHumanBelief
     from .human.inference import HumanBeliefInference
@@ -509,12 +513,24 @@ def make_human_pipeline(kind: str, robot_estimator, grid: OccupancyGrid, traject
 
     params, ranges = person_model(camera, min_pixels, trajectory)
     if kind == "factor_graph":
+        from dataclasses import replace
+
         sizes = class_sizes_m()
         view = (None if house_mesh is None else
                 RenderedView(house_mesh, camera, sizes, RenderedViewParams(min_pixels=min_pixels)))
-        return HumanBeliefInference(robot_estimator, grid, params, sight_grid=sight_grid, class_range_m=ranges,
-                                    class_size_m=sizes, rendered_view=view)
+        return HumanBeliefInference(robot_estimator, grid, replace(params, **(overrides or {})),
+                                    sight_grid=sight_grid, class_range_m=ranges, class_size_m=sizes,
+                                    rendered_view=view, places=places)
     return DeterministicHumanBelief(robot_estimator, grid, params, sight_grid=sight_grid, class_range_m=ranges)
+
+
+def household_places(household):
+    """The places where a person stops and looks in ``household`` (its furniture's stop points), as
+    :class:`~tmm_prob.human.prism.Places`: the detours of the human inference's path hypotheses."""
+    from .human.prism import Places
+
+    _, xy, look = household.stop_points()
+    return Places(xy, look)
 
 
 def _checkpoint_steps(n_steps: int, k: int) -> list[int]:
@@ -571,6 +587,7 @@ def run_variants(
     # walls and tall furniture block sight at eye level; low furniture blocks walking only
     sight_grid = stream.household.occupancy_grid(grid.resolution, min_height_m=1.5)
     house_mesh = stream.household.static_mesh()  # the robot's 3-D map of the house (walls, floor, furniture)
+    places = household_places(stream.household)  # where people stop and look: the furniture's stop points
     from .world.geometry import CameraIntrinsics
 
     camera = CameraIntrinsics.from_dict(stream.config["camera"])
@@ -586,7 +603,7 @@ def run_variants(
     humans = {}
     for v in variants:
         h = make_human_pipeline(v.estimator, robots[(v.estimator, v.detection)], grid, v.trajectory, camera,
-                                sight_grid, min_pixels, house_mesh)
+                                sight_grid, min_pixels, house_mesh, places)
         h.initialize(stream.initial_person_belief)
         humans[v] = h
 
@@ -638,7 +655,7 @@ def run_variants(
             res = results[key]
             timings[v]["robot_s"] += robot_ms[key] / 1e3
             t0 = time.perf_counter()
-            h.observe_robot(res)
+            h.observe_robot(res, sensor)
             sightings = perceived[v.pose][1]
             for s in sightings:
                 poses = None

@@ -95,6 +95,8 @@ from .trajectory import (
     trajectory_at_sighting,
     trajectory_between,
 )
+from .prism import Places, PrismParams, RobotViewMemory, WhereaboutsModel, assign_branches, merge_branches
+from .prism import select_branches
 from .rendered import RenderedView
 from .visibility import VisibilityModel, VisibilityParams, check_class_sizes, visible_surface_offset
 
@@ -148,6 +150,13 @@ class HumanInferenceParams:
         visibility ranges by ``exp(range_log_sigma * z)``, ``z ~ N(0, 1)``, for the whole stream.
     seed : int
         Seed of the gaze hypotheses (the same seed gives the same beliefs).
+    covisible_m : float
+        Objects of one class this close to one the person probably sees are seen with it (one glance
+        takes in both; see :meth:`HumanBeliefInference._seen_together`), metres; 0 turns it off.
+    prism : PrismParams or None
+        Path hypotheses inside the space-time prism of a gap with spare time
+        (:mod:`~tmm_prob.human.prism`), integrated jointly with the gaze hypotheses (``"astar"``
+        mode, ``gaze_hypotheses > 0``); ``None``: the shortest path only.
     perceived_surface : bool
         The person places an object they see where they see it — on its visible surface, towards
         their eye (:func:`~tmm_prob.human.visibility.visible_surface_offset`), not at its centre —
@@ -172,6 +181,8 @@ class HumanInferenceParams:
     range_log_sigma: float = 0.0
     seed: int = 0
     perceived_surface: bool = True
+    covisible_m: float = 0.3
+    prism: PrismParams | None = field(default_factory=PrismParams)
 
     def __post_init__(self) -> None:
         if self.trajectory_mode not in TRAJECTORY_MODES:
@@ -179,12 +190,15 @@ class HumanInferenceParams:
         for name, typ in (("track", TrackParams), ("trajectory", TrajectoryParams), ("visibility", VisibilityParams)):
             if not isinstance(getattr(self, name), typ):
                 raise InputTypeError(f"{name} must be {typ.__name__}, got {type(getattr(self, name)).__name__}")
+        if self.prism is not None and not isinstance(self.prism, PrismParams):
+            raise InputTypeError(f"prism must be PrismParams or None, got {type(self.prism).__name__}")
         p = check_probability(self.w_min, "w_min")
         if p == 0.0:
             raise ValidationError(f"w_min must be in (0, 1], got {self.w_min!r}")
         for name in ("perception_sigma_m", "glance_s", "moved_threshold_m", "initial_sigma_m", "gaze_tau_s"):
             check_positive(getattr(self, name), name)
         check_positive(self.head_sigma_rad, "head_sigma_rad", allow_zero=True)
+        check_positive(self.covisible_m, "covisible_m", allow_zero=True)
         check_positive(self.range_log_sigma, "range_log_sigma", allow_zero=True)
         check_probability(self.w_sure, "w_sure")
         check_int(self.max_history_samples, "max_history_samples", 1)
@@ -303,18 +317,26 @@ class SightingPipeline:
             raise NotInitializedError(f"{type(self).__name__}: call initialize(person_initial) before using it")
 
     # ------------------------------------------------------------------ robot side
-    def observe_robot(self, result: UpdateResult) -> None:
-        """Note the objects the robot estimator judged relocated in one of its updates."""
+    def observe_robot(self, result: UpdateResult, sensor: SensorView | None = None) -> None:
+        """Note the objects the robot estimator judged relocated in one of its updates, and (``sensor``,
+        optional) what its camera could see in that frame: where it looked and saw no person."""
         self._require()
         if not isinstance(result, UpdateResult):
             raise InputTypeError(f"result must be an UpdateResult, got {type(result).__name__}")
+        if sensor is not None and not isinstance(sensor, SensorView):
+            raise InputTypeError(f"sensor must be a SensorView or None, got {type(sensor).__name__}")
         self._pending_relocations.update(result.relocated)
+        if sensor is not None:
+            self._on_robot_view(float(result.t), sensor)
+
+    def _on_robot_view(self, t: float, sensor: SensorView) -> None:
+        """Hook for the subclasses: the robot's camera view at ``t``."""
 
     def update_robot(self, observations: Sequence[Observation], t: float, sensor: SensorView | None = None
                      ) -> UpdateResult:
         """Update the robot estimator with one frame and note its relocations."""
         result = self.robot.update(observations, t, sensor)
-        self.observe_robot(result)
+        self.observe_robot(result, sensor)
         return result
 
     def _robot_snapshot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -382,7 +404,7 @@ class SightingPipeline:
             path = self.planner.plan(start.position, end.position)
             if not path.reachable:
                 self.stats["path_unreachable"] += 1
-            traj = trajectory_between(path, start, end, self.params.trajectory)
+            traj = self._between(path, start, end)
         self._prev, self._prev_state = s, state
         pos, cov, missing = self._robot_snapshot()
         moved = self._detect_moves(pos, s.t)
@@ -392,6 +414,10 @@ class SightingPipeline:
         elif len(moved):
             self._process(None, pos, cov, missing, moved, s.t)
         return verdict
+
+    def _between(self, path, start: PersonSighting, end: PersonSighting) -> Trajectory:
+        """The poses between two sightings along their shortest ``path`` (subclasses may add hypotheses)."""
+        return trajectory_between(path, start, end, self.params.trajectory)
 
     def _process(self, traj, pos, cov, missing, moved, t) -> None:
         raise NotImplementedError
@@ -419,6 +445,10 @@ class HumanBeliefInference(SightingPipeline):
         under each gaze hypothesis an object is in view when it covers enough pixels of it, instead
         of the baseline's cone (fixed pitch, per-class range, 2-D ray cast).  The 2-D model still
         picks the candidate pairs.
+    places : Places, optional
+        Where people stop and look (e.g. :meth:`Household.stop_points
+        <tmm_prob.sim.household.Household.stop_points>`): the candidate detours of the path
+        hypotheses (``params.prism``); without, they are drawn from the prism.
 
     Attributes
     ----------
@@ -452,8 +482,13 @@ class HumanBeliefInference(SightingPipeline):
         fg_params: Any = None,
         class_size_m: Mapping[str, Sequence[float]] | None = None,
         rendered_view: RenderedView | None = None,
+        places: Places | None = None,
     ) -> None:
         super().__init__(robot_estimator, grid, params, sight_grid, class_range_m)
+        prism = self.params.prism
+        self.whereabouts = None if prism is None else WhereaboutsModel(self.planner, prism, self.params.trajectory,
+                                                                       places)
+        self.views = RobotViewMemory()
         self._fg_params = fg_params
         if rendered_view is not None and not isinstance(rendered_view, RenderedView):
             raise InputTypeError(f"rendered_view must be a RenderedView, got {type(rendered_view).__name__}")
@@ -498,8 +533,37 @@ class HumanBeliefInference(SightingPipeline):
         self._u_t: float | None = None
         # log Π (1 - v) since the object's last move (or since the start), per gaze hypothesis
         self._log_unseen = np.zeros((max(self._n_hyp, 1), n))
-        self._hist: list[tuple[Trajectory, np.ndarray | None]] = []
+        self._hist: list[tuple[Trajectory, np.ndarray | None, np.ndarray | None]] = []
         self._hist_n = 0
+        self._prism_rng = np.random.default_rng([self.params.seed, 2])  # its own stream: the rest unchanged
+        self.views = RobotViewMemory()
+
+    # ------------------------------------------------------------------ where the person went
+    def _on_robot_view(self, t: float, sensor: SensorView) -> None:
+        if self.whereabouts is not None:
+            self.views.add(t, sensor)
+
+    def _between(self, path, start: PersonSighting, end: PersonSighting) -> Trajectory:
+        """The shortest path, or — in a gap with spare time — the path hypotheses of the prism drawn into
+        ``prism.n_paths`` strata and merged on common times (:func:`~tmm_prob.human.prism.merge_branches`)."""
+        if self.whereabouts is None or self._n_hyp == 0:
+            return super()._between(path, start, end)
+        hyps = self.whereabouts.hypotheses(path, start, end, self.views, self._prism_rng)
+        if len(hyps.trajectories) == 1:
+            return hyps.trajectories[0]
+        self.stats["prism_gaps"] += 1
+        index, share = select_branches(hyps.weights, self.params.prism.n_paths, self._prism_rng)
+        if len(index) == 1:
+            return hyps.trajectories[int(index[0])]
+        self.stats["prism_branches"] += len(index)
+        return merge_branches([hyps.trajectories[i] for i in index], share)
+
+    def _branch_mask(self, traj: Trajectory) -> np.ndarray | None:
+        """(K, N): whether gaze hypothesis ``k`` follows the path hypothesis of sample ``i`` (None: one path)."""
+        if traj.branch is None or self._n_hyp == 0:
+            return None
+        follow = assign_branches(traj.branch_weights, self._n_hyp, self.params.prism.n_paths)
+        return follow[:, None] == np.asarray(traj.branch)[None, :]
 
     # ------------------------------------------------------------------ where the person looked
     def _offsets(self, traj: Trajectory) -> np.ndarray | None:
@@ -531,12 +595,13 @@ class HumanBeliefInference(SightingPipeline):
         return np.hypot(traj.heading_sigma, head)
 
     def _unseen_terms(self, traj: Trajectory, offsets: np.ndarray | None, pos: np.ndarray, missing: np.ndarray,
-                      which: np.ndarray | None = None):
+                      which: np.ndarray | None = None, mask: np.ndarray | None = None):
         """``log(1 - v)`` per gaze hypothesis of every pose x object pair that could be in view.
 
         ``v`` is the graded visibility under the hypothesis (its view offset applied; with no
         hypotheses the marginal weight of :meth:`VisibilityModel.weights`), corrected for the time
-        each sample stands for: ``v_eff = 1 - (1 - v) ** (dwell / glance_s)``.
+        each sample stands for: ``v_eff = 1 - (1 - v) ** (dwell / glance_s)``.  With path hypotheses
+        (``mask``, (K, N), :meth:`_branch_mask`) a hypothesis sees only from the samples of its own path.
 
         Returns
         -------
@@ -570,27 +635,63 @@ class HumanBeliefInference(SightingPipeline):
             # under one hypothesis the view is sharp — the deterministic cone turned by the hypothesis' view
             # offset, its ranges scaled by the hypothesis' acuity: in view or not
             v = self.visibility.offset_views(f, offsets, self._range_scale)[:, order].astype(float)
+        v = self._seen_together(v, pose, obj, pos)
+        if mask is not None:
+            v = v * mask[:, pose]
         expo = np.maximum(traj.dwell_s[pose], 0.0) / self.params.glance_s
         v_eff = -np.expm1(expo[None, :] * np.log1p(-np.clip(v, 0.0, 1.0 - 1e-12)))
         return pose, obj, np.log1p(-np.clip(v_eff, 0.0, 1.0 - 1e-12)), v_eff.mean(axis=0)
 
-    def _remember(self, traj: Trajectory, offsets: np.ndarray | None) -> None:
-        self._hist.append((traj, offsets))
+    def _seen_together(self, v: np.ndarray, pose: np.ndarray, obj: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """``v`` (K, P) with every object within ``covisible_m`` of a same-class object in view from the same
+        sample in view too.
+
+        The person's update is Algorithm 1 per class on what is seen at once.  Two knives side by side
+        are seen in one glance (as the simulated person's camera, like a person, takes them in); a view
+        model whose per-object pixel threshold takes one and misses the other would let the one seen
+        take the believed place of its neighbour, and the person's belief lose an object.
+        """
+        r = self.params.covisible_m
+        if r <= 0 or not len(obj):
+            return v
+        objs = np.unique(obj)
+        cls = np.asarray(self.cls, dtype=object)[objs]
+        d = np.linalg.norm(pos[objs][:, None] - pos[objs][None], axis=2)
+        near = (d <= r) & (cls[:, None] == cls[None, :])
+        np.fill_diagonal(near, False)
+        if not near.any():
+            return v
+        v = v.copy()
+        for a, b in zip(*np.nonzero(near)):
+            ia, ib = np.flatnonzero(obj == objs[a]), np.flatnonzero(obj == objs[b])
+            _, ka, kb = np.intersect1d(pose[ia], pose[ib], return_indices=True)
+            v[:, ia[ka]] = np.maximum(v[:, ia[ka]], v[:, ib[kb]])
+        return v
+
+    def _remember(self, traj: Trajectory, offsets: np.ndarray | None, mask: np.ndarray | None) -> None:
+        self._hist.append((traj, offsets, mask))
         self._hist_n += len(traj)
         while self._hist_n > self.params.max_history_samples and len(self._hist) > 1:
             self._hist_n -= len(self._hist.pop(0)[0])
 
-    def _history_since(self, t: float) -> tuple[Trajectory, np.ndarray | None] | None:
+    def _history_since(self, t: float) -> tuple[Trajectory, np.ndarray | None, np.ndarray | None] | None:
         parts = [h for h in self._hist if h[0].times[-1] > t]
         if not parts:
             return None
-        cat = [np.concatenate([getattr(tr, a) for tr, _ in parts]) for a in
+        cat = [np.concatenate([getattr(tr, a) for tr, _, _ in parts]) for a in
                ("times", "eyes", "headings", "heading_sigma", "dwell_s")]
+        speed = np.concatenate([_speeds(tr) for tr, _, _ in parts])
         keep = cat[0] > t
-        modes = {tr.mode for tr, _ in parts}
-        hist = Trajectory(*(c[keep] for c in cat), True, modes.pop() if len(modes) == 1 else "history")
-        offsets = None if parts[0][1] is None else np.concatenate([o for _, o in parts], axis=1)[:, keep]
-        return hist, offsets
+        modes = {tr.mode for tr, _, _ in parts}
+        hist = Trajectory(*(c[keep] for c in cat), True, modes.pop() if len(modes) == 1 else "history",
+                          speed_m_s=speed[keep])
+        offsets = None if parts[0][1] is None else np.concatenate([o for _, o, _ in parts], axis=1)[:, keep]
+        mask = None
+        if any(m is not None for _, _, m in parts):
+            k = max(self._n_hyp, 1)
+            mask = np.concatenate([np.ones((k, len(tr)), dtype=bool) if m is None else m for tr, _, m in parts],
+                                  axis=1)[:, keep]
+        return hist, offsets, mask
 
     def _p_seen_array(self) -> np.ndarray:
         """``p_seen`` per object: ``1 - E_k[Π (1 - v)]`` over the gaze hypotheses."""
@@ -613,7 +714,7 @@ class HumanBeliefInference(SightingPipeline):
                 since = self._robot_last_seen[k]
                 found = self._history_since(-np.inf if np.isnan(since) else float(since))
                 if found is not None:
-                    _, _, lg, _ = self._unseen_terms(found[0], found[1], pos, missing, np.array([k]))
+                    _, _, lg, _ = self._unseen_terms(found[0], found[1], pos, missing, np.array([k]), found[2])
                     self._log_unseen[:, k] = lg.sum(axis=1)
                     self.stats["retroactive_p_seen"] += 1
             # a late-discovered move the person probably saw: their own update, now
@@ -627,8 +728,9 @@ class HumanBeliefInference(SightingPipeline):
         sp2 = p.perception_sigma_m**2
         if traj is not None:
             offsets = self._offsets(traj)
-            pose, obj, lg, w = self._unseen_terms(traj, offsets, pos, missing)
-            self._remember(traj, offsets)
+            mask = self._branch_mask(traj)
+            pose, obj, lg, w = self._unseen_terms(traj, offsets, pos, missing, mask=mask)
+            self._remember(traj, offsets, mask)
             # per hypothesis, the running sum of log(1 - v) of each object over its samples (pairs are
             # sorted by object, then pose): the interval's total is the group's last entry
             csum = np.cumsum(lg, axis=1)
@@ -798,3 +900,12 @@ class HumanBeliefInference(SightingPipeline):
             objs.append(ObjectBelief(oid, self.cls[k], top.mean, top.cov, "tracked", f.last_seen, f.n_obs,
                                      float(ps[k]), tuple(cs) if len(cs) > 1 else ()))
         return BeliefState(objs, t=self._t)
+
+
+def _speeds(traj: Trajectory) -> np.ndarray:
+    """Per sample, the walking speed ``traj`` carries, or the one its positions and times give."""
+    if traj.speed_m_s is not None:
+        return np.asarray(traj.speed_m_s, dtype=float)
+    if len(traj) > 1 and np.all(np.diff(traj.times) > 0):
+        return np.hypot(*np.gradient(traj.eyes[:, :2], traj.times, axis=0).T)
+    return np.zeros(len(traj))

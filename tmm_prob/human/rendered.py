@@ -196,11 +196,13 @@ class RenderedView:
     def pitches(self, traj, hypothesis_pitch: np.ndarray, speed_m_s: float = 0.0) -> np.ndarray:
         """Per hypothesis and sample (K, N), the view's pitch: walking pitch, or the hypothesis' own while standing.
 
-        The speed along the path decides; a single sample (or samples at one time) takes ``speed_m_s``
+        The speed along the path decides (``traj.speed_m_s`` where the trajectory carries it); a single sample (or samples at one time) takes ``speed_m_s``
         (e.g. the person track's).
         """
         speed = np.full(len(traj), float(speed_m_s))
-        if len(traj) > 1 and np.all(np.diff(traj.times) > 0):
+        if getattr(traj, "speed_m_s", None) is not None:
+            speed = np.asarray(traj.speed_m_s, dtype=float)
+        elif len(traj) > 1 and np.all(np.diff(traj.times) > 0):
             speed = np.hypot(*np.gradient(traj.eyes[:, :2], traj.times, axis=0).T)
         standing = speed < self.params.slow_speed_m_s
         return np.where(standing[None, :], np.asarray(hypothesis_pitch, dtype=float)[:, None],

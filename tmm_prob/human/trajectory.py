@@ -136,6 +136,13 @@ class Trajectory:
         Whether the planner had to move the start or the goal to free space.
     length_m : float
         Length of the path, metres.
+    speed_m_s : ndarray, shape (N,), or None
+        Walking speed at each sample, metres per second (None: from the positions and times).
+    branch : ndarray of int, shape (N,), or None
+        With several path hypotheses on common times (:func:`~tmm_prob.human.prism.merge_branches`):
+        the hypothesis each sample belongs to.  None: one path.
+    branch_weights : ndarray, shape (M,), or None
+        The weights of those hypotheses (sum to 1).
     """
 
     times: np.ndarray
@@ -147,6 +154,9 @@ class Trajectory:
     mode: str = "astar"
     snapped: bool = False
     length_m: float = 0.0
+    speed_m_s: np.ndarray | None = None
+    branch: np.ndarray | None = None
+    branch_weights: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.times)

@@ -422,6 +422,29 @@ class Household:
         return out
 
 
+    def stop_points(self) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """Where a person stops to look at a piece of furniture, and what they look at.
+
+        Returns
+        -------
+        ids : list of str
+            Furniture ids (those with a free standing point, :attr:`viewpoints`).
+        xy : ndarray, shape (P, 2)
+            The standing points, metres.
+        look_at : ndarray, shape (P, 3)
+            The furniture's centre at the mean height of its surfaces, metres.
+        """
+        vp = self.viewpoints
+        ids = [f.id for f in self.furniture if f.id in vp]
+        by_id = {f.id: f for f in self.furniture}
+        look = []
+        for fid in ids:
+            f = by_id[fid]
+            heights = [s.height_m for s in f.surfaces()] or [f.size_m[2]]
+            look.append([f.center[0], f.center[1], float(np.mean(heights))])
+        return ids, np.array([vp[i] for i in ids]).reshape(-1, 2), np.array(look, dtype=float).reshape(-1, 3)
+
+
 def _near_segment(X: np.ndarray, Y: np.ndarray, a: tuple, b: tuple, radius: float) -> np.ndarray:
     """Cells whose centre lies within the wall box of segment a-b (square ends extended by ``radius``)."""
     ax, ay = a
