@@ -183,7 +183,7 @@ def sweep(households: list[str], seeds: list[int], out: Path, duration_s: float,
     """Every (household, seed) job, skipping those already done; returns each job's status."""
     out = Path(out)
     (out / "rows").mkdir(parents=True, exist_ok=True)
-    all_jobs = [(h, s) for h in households for s in seeds]
+    all_jobs = [(h, s) for s in seeds for h in households]  # seed-major: a partial sweep covers every household
     status = {j: "skipped" for j in all_jobs if rows_path(out, *j).exists()}
     todo = [j for j in all_jobs if j not in status]
     if status:
