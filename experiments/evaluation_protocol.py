@@ -25,12 +25,13 @@ Per household and mode (and pooled over all households) the summary reports
 * the seeds lost (probabilistic SMCC above the deterministic one), with their
   two values;
 * the mean Brier scores of ``p_seen``, the mean 95 % coverage at the end, and
-  the mean expected SMCC at the end against the mean realised final SMCC of
-  the mixture belief (calibration of the expected error).
+  the SMCC the belief predicts for its own point estimate
+  (:func:`~tmm_prob.metrics.predicted_smcc`, no truth needed) against the
+  realised SMCC, both averaged over the evaluation times (set-level calibration).
 
 Targets (in ``summary.json``, not in the Markdown): ratio <= 0.75, upper
 bound of the interval <= 0.9, seeds lost <= n/5, coverage in [0.93, 0.97],
-expected / realised SMCC in [0.8, 1.2].
+predicted / realised SMCC in [0.8, 1.2].
 
 The sweep is resumable: each job's rows are written atomically to
 ``OUT/rows/<household>_seed<seed>.json`` and a job whose file exists is
@@ -82,7 +83,7 @@ TARGETS = {
     "ci_upper_le_0.9": "upper bound of the 90 % interval of the ratio <= 0.9",
     "lost_le_n/5": "seeds lost (prob > det) <= n/5",
     "coverage_in_[0.93,0.97]": "mean coverage95_final within [0.93, 0.97]",
-    "expected_over_realised_in_[0.8,1.2]": "mean expected SMCC / mean realised final SMCC within [0.8, 1.2]",
+    "predicted_over_realised_in_[0.8,1.2]": "mean predicted SMCC / mean realised SMCC within [0.8, 1.2]",
 }
 
 
@@ -294,8 +295,10 @@ def summarise_group(rows: list[dict]) -> dict:
              "smcc_det": float(r["smcc_det_mean"])}
             for r in rows if float(r["smcc_prob_mean"]) > float(r["smcc_det_mean"])]
     cov = _mean(r["coverage95_final"] for r in rows)
-    e_smcc = _mean(r["expected_smcc_prob_final"] for r in rows)
-    real = _mean(r["smcc_prob_by_object_final"] for r in rows)
+    # set-level calibration: the SMCC β̂_h predicts for its own point estimate against the realised one,
+    # both averaged over the evaluation times
+    e_smcc = _mean(r["predicted_smcc_prob_mean"] for r in rows)
+    real = prob_m
     e_ratio = _div(e_smcc, real)
     return {
         "n_seeds": n,
@@ -311,16 +314,16 @@ def summarise_group(rows: list[dict]) -> dict:
         "brier_det": _mean(r["brier_det"] for r in rows),
         "coverage95_final": cov,
         "coverage95_mean": _mean(r["coverage95_mean"] for r in rows),
-        "expected_smcc_prob_final": e_smcc,
-        "smcc_prob_by_object_final": real,
+        "predicted_smcc_prob_mean": e_smcc,
+        "expected_smcc_prob_final": _mean(r["expected_smcc_prob_final"] for r in rows),
         "smcc_prob_final": _mean(r["smcc_prob_final"] for r in rows),
-        "expected_over_realised": e_ratio,
+        "predicted_over_realised": e_ratio,
         "targets": {
             "ratio_le_0.75": bool(ratio <= 0.75),
             "ci_upper_le_0.9": bool(hi <= 0.9),
             "lost_le_n/5": bool(len(lost) <= n / 5),
             "coverage_in_[0.93,0.97]": bool(0.93 <= cov <= 0.97),
-            "expected_over_realised_in_[0.8,1.2]": bool(0.8 <= e_ratio <= 1.2),
+            "predicted_over_realised_in_[0.8,1.2]": bool(0.8 <= e_ratio <= 1.2),
         },
     }
 
@@ -367,7 +370,7 @@ def markdown(summary: dict, config: dict, failures: list[dict] | None = None) ->
     modes = list(summary)
     multi = len(modes) > 1
     head = ["household", "seeds", "SMCC prob [m]", "SMCC det [m]", "ratio", "90 % CI", "seeds lost",
-            "Brier prob / det", "coverage 95 %", "E[SMCC] / SMCC at the end"]
+            "Brier prob / det", "coverage 95 % (end)", "predicted / realised SMCC [m]"]
     if multi:
         head = ["mode"] + head
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -377,8 +380,8 @@ def markdown(summary: dict, config: dict, failures: list[dict] | None = None) ->
             cells = [f"**{h}**" if h == POOLED else h, str(s["n_seeds"]), _f(s["smcc_prob_mean"]),
                      _f(s["smcc_det_mean"]), _f(s["ratio_prob_over_det"], 2), f"[{_f(lo, 2)}, {_f(hi, 2)}]",
                      s["lost"], f"{_f(s['brier_prob'])} / {_f(s['brier_det'])}", _f(s["coverage95_final"]),
-                     f"{_f(s['expected_smcc_prob_final'])} / {_f(s['smcc_prob_by_object_final'])} "
-                     f"({_f(s['expected_over_realised'], 2)})"]
+                     f"{_f(s['predicted_smcc_prob_mean'])} / {_f(s['smcc_prob_mean'])} "
+                     f"({_f(s['predicted_over_realised'], 2)})"]
             if multi:
                 cells = [mode] + cells
             lines.append("| " + " | ".join(cells) + " |")
@@ -396,14 +399,14 @@ def print_table(summary: dict, failures: list[dict]) -> None:
     for mode, per in summary.items():
         print(f"[{mode}]")
         print(f"  {'household':<16} {'n':>3} {'prob':>7} {'det':>7} {'ratio':>6} {'90% CI':>13} {'lost':>9} "
-              f"{'Brier p/d':>13} {'cov95':>6} {'E/real':>6}  targets")
+              f"{'Brier p/d':>13} {'cov95':>6} {'P/real':>6}  targets")
         for h, s in per.items():
             lo, hi = s["ratio_ci90"]
             ok = " ".join(k for k, v in s["targets"].items() if not v)
             print(f"  {h:<16} {s['n_seeds']:>3} {_f(s['smcc_prob_mean']):>7} {_f(s['smcc_det_mean']):>7} "
                   f"{_f(s['ratio_prob_over_det'], 2):>6} {'[' + _f(lo, 2) + ', ' + _f(hi, 2) + ']':>13} "
                   f"{s['lost']:>9} {_f(s['brier_prob']) + '/' + _f(s['brier_det']):>13} "
-                  f"{_f(s['coverage95_final']):>6} {_f(s['expected_over_realised'], 2):>6}  "
+                  f"{_f(s['coverage95_final']):>6} {_f(s['predicted_over_realised'], 2):>6}  "
                   f"{'all met' if not ok else 'missed: ' + ok}")
             for ls in s["lost_seeds"] if h != POOLED else []:
                 print(f"      lost: seed {ls['seed']} prob {ls['smcc_prob']:.3f} > det {ls['smcc_det']:.3f}")

@@ -15,7 +15,9 @@ Scored against the simulator's ground truth:
 3. coverage: the fraction of objects whose ``β_human`` position lies in the
    95 % region of β̂_human (the whole mixture), at the end and averaged;
 
-plus expected SMCC, ``SMCC(β_human, β_true)`` and ``SMCC(β_robot, β_true)``.
+plus the SMCC β̂_human predicts for its own point estimate (:func:`~tmm_prob.metrics.predicted_smcc`:
+set-level calibration, to compare with the realised point SMCC), expected SMCC, ``SMCC(β_human, β_true)`` and
+``SMCC(β_robot, β_true)``.
 ``--modes`` adds the trajectory-mode ablation (astar / ground_truth / none).
 
 Usage::
@@ -50,7 +52,7 @@ from tmm_prob.human.deterministic import DeterministicHumanBelief  # noqa: E402
 from tmm_prob.human.inference import HumanBeliefInference, HumanInferenceParams  # noqa: E402
 from tmm_prob.human.rendered import RenderedView, RenderedViewParams  # noqa: E402
 from tmm_prob.human.trajectory import trajectory_from_poses  # noqa: E402
-from tmm_prob.metrics import coverage, expected_smcc, smcc_per_object  # noqa: E402
+from tmm_prob.metrics import coverage, expected_smcc, predicted_smcc, smcc_per_object  # noqa: E402
 from tmm_prob.perception import GroundTruthPerception  # noqa: E402
 from tmm_prob.sim.simulator import SimParams, simulate  # noqa: E402
 from tmm_prob.world.geometry import yaw_of  # noqa: E402
@@ -129,6 +131,7 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
         p.initialize(ep.initial_person_belief)
     curves = {k: [] for k in pipes}
     point_curves = {k: [] for k in pipes if k[1] == "prob"}
+    predicted = {k: [] for k in pipes if k[1] == "prob"}
     robot_err, person_err, no_update, cover_t = [], [], [], {k: [] for k in pipes if k[1] == "prob"}
     last_sighting_t = -math.inf
     next_eval = eval_every_s
@@ -154,6 +157,7 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
                 if k in cover_t:
                     cover_t[k].append(coverage(b, st.person_belief, match="class", rng=np.random.default_rng(seed)))
                     point_curves[k].append(smcc_per_object(p.point_belief(), st.person_belief))
+                    predicted[k].append(predicted_smcc(b, n_samples=64, rng=np.random.default_rng(seed))[0])
             no_update.append(smcc_per_object(ep.initial_person_belief, st.person_belief))
             robot_err.append(smcc_per_object(robot.belief(), st.true_state))
             person_err.append(smcc_per_object(st.person_belief, st.true_state))
@@ -164,6 +168,7 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
         prob, det = pipes[(mode, "prob")], pipes[(mode, "det")]
         bp, bd = prob.belief(), det.belief()
         e_mean, e_std = expected_smcc(bp, final.person_belief, n_samples=100, rng=np.random.default_rng(seed))
+        pr_mean, pr_std = predicted_smcc(bp, n_samples=200, rng=np.random.default_rng(seed))
         rows.append({
             "seed": seed,
             "household": household,
@@ -181,6 +186,9 @@ def run_seed(seed: int, duration_s: float, modes: list[str], eval_every_s: float
             "smcc_det_final": smcc_per_object(bd, final.person_belief),
             "expected_smcc_prob_final": e_mean,
             "expected_smcc_prob_final_std": e_std,
+            "predicted_smcc_prob_final": pr_mean,
+            "predicted_smcc_prob_final_std": pr_std,
+            "predicted_smcc_prob_mean": float(np.mean(predicted[(mode, "prob")])),
             "brier_prob": brier(prob.p_seen(), saw_after_move),
             "brier_det": brier(det.p_seen(), saw_after_move),
             "coverage95_final": coverage(bp, final.person_belief, match="class", rng=np.random.default_rng(seed)),

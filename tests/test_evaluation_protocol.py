@@ -30,7 +30,7 @@ VALUES = {
 def _row(household, seed, prob, det, k):
     return {"seed": seed, "household": household, "mode": "astar", "smcc_prob_mean": prob, "smcc_det_mean": det,
             "brier_prob": 0.01 * k, "brier_det": 0.02 * k, "coverage95_final": 0.9 + 0.01 * k,
-            "coverage95_mean": 0.95, "expected_smcc_prob_final": 0.2 + 0.01 * k, "smcc_prob_by_object_final": 0.2,
+            "coverage95_mean": 0.95, "expected_smcc_prob_final": 0.3, "predicted_smcc_prob_mean": 0.2 + 0.01 * k,
             "smcc_prob_final": 0.25, "track_stats": {"n": k}}
 
 
@@ -62,13 +62,13 @@ def test_summary_on_synthetic_rows(ep):
         lo, hi = s["ratio_ci90"]
         assert lo < s["ratio_prob_over_det"] < hi
     assert ep.summarise(rows)["astar"]["a"]["ratio_ci90"] == a["ratio_ci90"]
-    # the other means, expected / realised, and the targets
+    # the other means, predicted / realised, and the targets
     assert a["brier_prob"] == pytest.approx(0.015) and a["brier_det"] == pytest.approx(0.03)
     assert a["coverage95_final"] == pytest.approx(0.915)
-    assert a["expected_over_realised"] == pytest.approx(0.215 / 0.2)
+    assert a["predicted_over_realised"] == pytest.approx(0.215 / 0.2125)
     t = a["targets"]
     assert t["ratio_le_0.75"] is False and t["lost_le_n/5"] is False
-    assert t["coverage_in_[0.93,0.97]"] is False and t["expected_over_realised_in_[0.8,1.2]"] is True
+    assert t["coverage_in_[0.93,0.97]"] is False and t["predicted_over_realised_in_[0.8,1.2]"] is True
     assert b["coverage95_final"] == pytest.approx(0.955) and b["targets"]["coverage_in_[0.93,0.97]"] is True
 
 

@@ -6,13 +6,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tmm_prob.belief import BeliefState, GaussianComponent, ObjectBelief
-from tmm_prob.errors import ValidationError
+from tmm_prob.errors import InputTypeError, ValidationError
 from tmm_prob.metrics import (
     calibration_curve,
     class_assignment,
     coverage,
     detection_scores,
     expected_smcc,
+    predicted_smcc,
     gospa,
     nees,
     nll,
@@ -196,6 +197,26 @@ def test_expected_smcc():
     mix = BeliefState([ObjectBelief("mug_0", "mug", [1, 0, 0], np.eye(3) * 1e-8, components=comp)])
     m, s = expected_smcc(mix, make_belief(["mug"], positions=[[1, 0, 0]]), n_samples=4000, rng=rng)
     assert m == pytest.approx(2.0, abs=0.15) and s == pytest.approx(2.0, abs=0.1)
+
+
+def test_predicted_smcc_is_the_error_the_belief_expects_of_its_point_estimate():
+    rng = np.random.default_rng(2)
+    # a mixture 0.7 at the mean, 0.3 at 4 m: the point estimate is wrong by 4 m with probability 0.3
+    comp = (GaussianComponent(0.7, [1, 0, 0], np.eye(3) * 1e-8), GaussianComponent(0.3, [5, 0, 0], np.eye(3) * 1e-8))
+    mix = BeliefState([ObjectBelief("mug_0", "mug", [1, 0, 0], np.eye(3) * 1e-8, components=comp),
+                       ObjectBelief("plate_0", "plate", [0, 0, 0], np.eye(3) * 1e-8)])
+    m, s = predicted_smcc(mix, n_samples=4000, rng=rng)
+    assert m == pytest.approx(4.0 * 0.3 / 2, abs=0.05)
+    assert s == pytest.approx(2.0 * np.sqrt(0.3 * 0.7), abs=0.05)
+    # an isotropic Gaussian of sigma 0.1 m: E|x - mu| = 0.1 * 2 sqrt(2 / pi) (the chi distribution with 3 dof)
+    g = make_belief(["mug"], positions=[[0, 0, 0]], covs=0.1)
+    m, _ = predicted_smcc(g, n_samples=20000, rng=rng)
+    assert m == pytest.approx(0.1 * 2 * np.sqrt(2 / np.pi), rel=0.02)
+    # no covariance: it predicts no error; objects of one class are interchangeable
+    det = make_belief(["mug", "mug"], positions=[[0, 0, 0], [1, 0, 0]])
+    assert predicted_smcc(det, n_samples=3) == (0.0, 0.0)
+    with pytest.raises(InputTypeError, match="estimate"):
+        predicted_smcc({"mug": 1})
 
 
 def test_detection_scores():

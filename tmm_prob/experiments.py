@@ -19,8 +19,10 @@ Figures of merit per frame (DESIGN section 2), metres per object:
 * ``smcc_robot`` — SMCC(β_robot, β_true), how wrong the robot is;
 * for the probabilistic estimator also ``coverage_robot`` / ``nees_robot``
   (calibration of β_robot against β_true), ``coverage_human`` (β_human inside
-  the 95 % region of β̂_human), and ``expected_smcc_inference_mean`` / ``_std``
-  (SMCC(β̂_human, β_human) with its spread under the belief).
+  the 95 % region of β̂_human), ``expected_smcc_inference_mean`` / ``_std``
+  (SMCC(β̂_human, β_human) of a draw from the belief, with its spread) and
+  ``predicted_smcc_inference_mean`` / ``_std`` (the error β̂_human predicts for its own
+  point estimate, without the truth: :func:`~tmm_prob.metrics.predicted_smcc`).
 
 Results save as ``config.json``, ``frames.csv`` (+ ``frames.parquet``),
 ``summary.json``, ``events.json`` and belief JSON files under ``beliefs/``,
@@ -42,7 +44,7 @@ import numpy as np
 from .belief import BeliefState, load_belief, save_belief
 from .errors import FormatError, ValidationError
 from .estimators.base import UpdateResult
-from .metrics import coverage, expected_smcc, gospa, nees, smcc_per_object
+from .metrics import coverage, expected_smcc, gospa, nees, predicted_smcc, smcc_per_object
 from .validation import check_int
 from .world.occupancy import OccupancyGrid, load_map, save_map
 
@@ -234,7 +236,7 @@ class VariantResult:
             out[f"final_{col}"] = float(vals[-1]) if len(vals) else float("nan")
             out[f"mean_{col}"] = float(np.nanmean(vals)) if len(vals) else float("nan")
         for col in ("coverage_robot", "nees_robot", "coverage_human", "expected_smcc_inference_mean",
-                    "expected_smcc_inference_std"):
+                    "expected_smcc_inference_std", "predicted_smcc_inference_mean", "predicted_smcc_inference_std"):
             vals = np.asarray(f.get(col, []), float)
             finite = vals[np.isfinite(vals)]
             out[f"final_{col}"] = float(finite[-1]) if len(finite) else float("nan")
@@ -610,6 +612,7 @@ def run_variants(
     cps = set(_checkpoint_steps(n_steps, config.checkpoints))
     cols = ("t", "smcc_inference", "smcc_human_truth", "smcc_robot", "coverage_robot", "nees_robot",
             "coverage_human", "expected_smcc_inference_mean", "expected_smcc_inference_std",
+            "predicted_smcc_inference_mean", "predicted_smcc_inference_std",
             "n_observations", "n_sightings", "robot_update_ms", "human_update_ms")
     frames = {v: {c: [] for c in cols} for v in variants}
     events = {v: [] for v in variants}
@@ -707,10 +710,13 @@ def run_variants(
             f["coverage_human"].append(coverage(human_b, step.person_belief, rng=rng, n_samples=400) if prob else np.nan)
             if prob:
                 m, s = expected_smcc(human_b, step.person_belief, n_samples=config.expected_smcc_samples, rng=rng)
+                pm, ps = predicted_smcc(human_b, n_samples=config.expected_smcc_samples, rng=rng)
             else:
-                m = s = np.nan
+                m = s = pm = ps = np.nan
             f["expected_smcc_inference_mean"].append(m)
             f["expected_smcc_inference_std"].append(s)
+            f["predicted_smcc_inference_mean"].append(pm)
+            f["predicted_smcc_inference_std"].append(ps)
             if k in cps:
                 checkpoints[v].append({"t": t, "robot": robot_b, "human_inferred": human_b})
         if k in cps:

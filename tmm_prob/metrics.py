@@ -38,6 +38,7 @@ __all__ = [
     "nll",
     "calibration_curve",
     "expected_smcc",
+    "predicted_smcc",
     "detection_scores",
     "DetectionScores",
 ]
@@ -412,11 +413,51 @@ def expected_smcc(
     """
     _check_beliefs(estimate, truth)
     dims = _check_dims(dims)
+    samples = _sample_positions(estimate, n_samples, rng)
+    ge, gt = _class_groups(estimate), _class_groups(truth)
+    vals, _ = _batched_costs(samples, truth.positions(), ge, gt, dims, None)
+    if per_object:
+        vals = vals / max(len(estimate), len(truth))
+    return float(vals.mean()), float(vals.std())
+
+
+def predicted_smcc(
+    estimate: BeliefState,
+    n_samples: int = 200,
+    rng: np.random.Generator | None = None,
+    dims: int = 3,
+    per_object: bool = True,
+) -> tuple[float, float]:
+    """The error a belief predicts for its own point estimate: mean and sd of SMCC(point, x), x drawn from it.
+
+    Needs no truth, so it is what a running system can report beside its estimate.  If the belief is
+    calibrated at the set level, the realised SMCC(point estimate, truth) is a draw from this
+    distribution: its mean matches the realised error on average.  (:func:`expected_smcc` instead
+    measures a random draw from the belief against the truth.)  The point estimate is each object's
+    ``mean`` (the heavier component of a mixture).
+
+    Returns
+    -------
+    mean, std : float
+        Metres (per object when ``per_object``).
+    """
+    if not isinstance(estimate, BeliefState):
+        raise InputTypeError(f"estimate must be a BeliefState, got {type(estimate).__name__}")
+    dims = _check_dims(dims)
+    samples = _sample_positions(estimate, n_samples, rng)
+    groups = _class_groups(estimate)
+    vals, _ = _batched_costs(samples, estimate.positions(), groups, groups, dims, None)
+    if per_object:
+        vals = vals / max(len(estimate), 1)
+    return float(vals.mean()), float(vals.std())
+
+
+def _sample_positions(estimate: BeliefState, n_samples: int, rng: np.random.Generator | None) -> np.ndarray:
+    """(n_samples, n, 3): every object's position drawn from its (mixture) belief; no covariance: its mean."""
     if n_samples < 1:
         raise ValidationError(f"n_samples must be >= 1, got {n_samples!r}")
     rng = np.random.default_rng(0) if rng is None else rng
     objs = estimate.objects()
-    n = len(objs)
     samples = np.repeat(estimate.positions()[None], n_samples, axis=0)
     for k, o in enumerate(objs):
         arr = _mixture_arrays(o)
@@ -427,12 +468,7 @@ def expected_smcc(
         samples[:, k] = mu[comp] + np.einsum(
             "nij,nj->ni", np.linalg.cholesky(cov[comp]), rng.standard_normal((n_samples, 3))
         )
-    ge, gt = _class_groups(estimate), _class_groups(truth)
-    pt = truth.positions()
-    vals, _ = _batched_costs(samples, pt, ge, gt, dims, None)
-    if per_object:
-        vals = vals / max(n, len(truth))
-    return float(vals.mean()), float(vals.std())
+    return samples
 
 
 # --------------------------------------------------------------------------

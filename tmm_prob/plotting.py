@@ -44,9 +44,10 @@ def plot_smcc_curves(ax: Any, frames: Mapping[str, Any], band_from: str = "facto
     ax : matplotlib Axes
     frames : mapping estimator name -> DataFrame
         Per-frame results with columns ``t`` and those of :data:`CURVES`
-        (metres per object); ``expected_smcc_inference_std`` (if present in
-        ``frames[band_from]``, with ``expected_smcc_inference_mean``) draws the
-        expected inference SMCC ± 1 σ under the probabilistic belief as a band.
+        (metres per object); ``predicted_smcc_inference_mean`` / ``_std`` (if present in
+        ``frames[band_from]``) draw the inference error the probabilistic belief predicts
+        for its own point estimate, ± 1 σ, as a band (a calibrated belief's realised curve
+        lies inside it most of the time).
     band_from : str
         Estimator whose expected-SMCC spread gives the band.
     """
@@ -59,14 +60,14 @@ def plot_smcc_curves(ax: Any, frames: Mapping[str, Any], band_from: str = "facto
                 continue
             ax.plot(df["t"], df[col], ls, color=_COLOURS[col], lw=1.6,
                     label=f"{label} [{name}]" if col != "smcc_human_truth" else label)
-        if name == band_from and "expected_smcc_inference_std" in df:
-            mean = df["expected_smcc_inference_mean"].to_numpy(float)
-            sd = df["expected_smcc_inference_std"].to_numpy(float)
+        if name == band_from and "predicted_smcc_inference_std" in df:
+            mean = df["predicted_smcc_inference_mean"].to_numpy(float)
+            sd = df["predicted_smcc_inference_std"].to_numpy(float)
             ok = np.isfinite(mean) & np.isfinite(sd)
             if ok.any():
                 t = df["t"].to_numpy(float)[ok]
                 ax.fill_between(t, mean[ok] - sd[ok], mean[ok] + sd[ok], color=_COLOURS["smcc_inference"],
-                                alpha=0.2, lw=0, label=f"E[SMCC] ± 1 σ under the belief [{name}]")
+                                alpha=0.2, lw=0, label=f"predicted SMCC ± 1 σ [{name}]")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("SMCC per object [m]")
     ax.set_ylim(bottom=0)

@@ -29,6 +29,7 @@ COMPARISON_COLUMNS = {
     "final_coverage_human": "coverage β̂_h (95 %)",
     "final_expected_smcc_inference_mean": "E[SMCC(β̂_h, β_h)] [m]",
     "final_expected_smcc_inference_std": "sd SMCC [m]",
+    "final_predicted_smcc_inference_mean": "predicted SMCC [m]",
     "robot_update_ms_median": "robot update [ms]",
 }
 

@@ -253,3 +253,23 @@ def test_same_class_neighbours_are_seen_together(flat):
     assert np.min(np.linalg.norm(b.positions()[:, :2] - [7.5, 0.5], axis=1)) < 0.05, places
     # a neighbour of another class, or farther than covisible_m, is not pulled in
     assert dataclasses.replace(HumanInferenceParams(), covisible_m=0.0).covisible_m == 0.0
+
+
+def test_the_direction_the_person_walked_off_in_favours_the_paths_that_set_off_that_way(planner):
+    start, end = _gap(16.0)
+    path = planner.plan(start.position, end.position)
+    west = Places(np.array([[0.4, 3.4]]), np.array([[0.2, 3.8, 1.0]]))
+    places = Places(np.vstack([PLACE.xy, west.xy]), np.vstack([PLACE.look_at, west.look_at]))
+    model = WhereaboutsModel(planner, places=places)
+    rng = np.random.default_rng
+    still = model.hypotheses(path, start, end, None, rng(0))
+    east_bound = model.hypotheses(path, start, end, None, rng(0), departure_velocity=np.array([1.0, 0.0]))
+    west_bound = model.hypotheses(path, start, end, None, rng(0), departure_velocity=np.array([-0.7, 0.7]))
+    slow = model.hypotheses(path, start, end, None, rng(0), departure_velocity=np.array([0.1, 0.0]))
+    # which hypothesis stops where (they come nearest first)
+    e = 1 + int(np.argmin([np.min(np.linalg.norm(tr.eyes[:, :2] - PLACE.xy[0], axis=1))
+                           for tr in still.trajectories[1:]]))
+    w = 3 - e
+    odds = [h.weights[e] / h.weights[w] for h in (still, east_bound, west_bound, slow)]
+    assert odds[1] > 3 * odds[0] and odds[2] < odds[0] / 3
+    assert odds[3] == pytest.approx(odds[0])  # too slow to say where they were heading

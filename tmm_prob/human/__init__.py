@@ -1,7 +1,8 @@
 """Human belief inference: what the robot believes the person believes (DESIGN section 5).
 
 ``tracking`` (person track, filterpy Kalman filter), ``trajectory`` (optimal
-grid paths between sightings, time-parameterised), ``visibility`` (graded
+grid paths between sightings, time-parameterised), ``prism`` (path hypotheses
+inside the space-time prism of a gap, weighted by the robot's own views), ``visibility`` (graded
 field of view x range x occlusion weights), ``inference`` (the probabilistic
 pipeline feeding a second factor graph) and ``deterministic`` (the paper's
 baseline on the same inputs).  gtsam is imported only when a
@@ -18,6 +19,7 @@ from .inference import (
     SightingPipeline,
     human_factor_graph_params,
 )
+from .prism import Places, PrismParams, RobotViewMemory, WhereaboutsModel
 from .rendered import RenderedView, RenderedViewParams
 from .tracking import PersonTrack, TrackParams, TrackState, clean_sighting
 from .trajectory import (
@@ -68,4 +70,8 @@ __all__ = [
     "visible_surface_offset",
     "RenderedView",
     "RenderedViewParams",
+    "Places",
+    "PrismParams",
+    "RobotViewMemory",
+    "WhereaboutsModel",
 ]

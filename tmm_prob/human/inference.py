@@ -548,7 +548,9 @@ class HumanBeliefInference(SightingPipeline):
         ``prism.n_paths`` strata and merged on common times (:func:`~tmm_prob.human.prism.merge_branches`)."""
         if self.whereabouts is None or self._n_hyp == 0:
             return super()._between(path, start, end)
-        hyps = self.whereabouts.hypotheses(path, start, end, self.views, self._prism_rng)
+        prev = self._prev_state
+        hyps = self.whereabouts.hypotheses(path, start, end, self.views, self._prism_rng,
+                                           None if prev is None else prev.velocity)
         if len(hyps.trajectories) == 1:
             return hyps.trajectories[0]
         self.stats["prism_gaps"] += 1

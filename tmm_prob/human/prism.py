@@ -29,7 +29,9 @@ sample times:
   at.
 
 The prior weight of a place falls with its detour, ``exp(-detour / detour_scale_m)``
-(``direct_weight`` for the shortest path).  The robot's own camera then
+(``direct_weight`` for the shortest path).  The direction the person was walking when last seen (the
+track's velocity) favours the hypotheses that set off that way (a von Mises likelihood of the path's
+initial direction, ``departure_kappa``).  The robot's own camera then
 conditions them (negative information about the person): a hypothesis that
 puts the person where the robot's camera looked — inside its image, within
 range, not behind what its depth image saw — while no sighting came, is
@@ -94,6 +96,14 @@ class PrismParams:
         A body point farther than the robot's depth image by more than this is hidden, metres.
     min_range_m : float
         The robot's camera does not sight a person nearer than this, metres.
+    departure_kappa : float
+        Concentration of the von Mises likelihood of a hypothesis' initial direction (over its first
+        ``departure_arc_m``) given the direction the person was walking at the first sighting (the
+        track's velocity); 0 ignores it.
+    departure_arc_m : float
+        Metres.
+    departure_min_speed_m_s : float
+        Below this track speed at the first sighting the direction of walking says nothing, metres per second.
     """
 
     max_speed_m_s: float = 1.5
@@ -109,11 +119,16 @@ class PrismParams:
     body_heights_m: tuple[float, ...] = (0.9, 1.5)
     occlusion_margin_m: float = 0.3
     min_range_m: float = 0.4
+    departure_kappa: float = 2.0
+    departure_arc_m: float = 0.8
+    departure_min_speed_m_s: float = 0.4
 
     def __post_init__(self) -> None:
-        for name in ("max_speed_m_s", "walk_speed_m_s", "detour_scale_m", "dwell_heading_sigma_rad", "glance_s"):
+        for name in ("max_speed_m_s", "walk_speed_m_s", "detour_scale_m", "dwell_heading_sigma_rad", "glance_s",
+                     "departure_arc_m"):
             check_positive(getattr(self, name), name)
-        for name in ("min_slack_s", "direct_weight", "occlusion_margin_m", "min_range_m"):
+        for name in ("min_slack_s", "direct_weight", "occlusion_margin_m", "min_range_m", "departure_kappa",
+                     "departure_min_speed_m_s"):
             check_positive(getattr(self, name), name, allow_zero=True)
         if self.walk_speed_m_s > self.max_speed_m_s:
             raise ValidationError(f"walk_speed_m_s must be <= max_speed_m_s ({self.max_speed_m_s!r}), "
@@ -358,8 +373,13 @@ class WhereaboutsModel:
         return self.grid.cell_to_world(np.asarray(mcp.traceback((int(cell[1]), int(cell[0]))))[:, ::-1])
 
     def hypotheses(self, path: GridPath, start: PersonSighting, end: PersonSighting,
-                   views: RobotViewMemory | None, rng: np.random.Generator) -> PathHypotheses:
-        """The weighted path hypotheses of the gap from ``start`` to ``end`` (``path``: their shortest path)."""
+                   views: RobotViewMemory | None, rng: np.random.Generator,
+                   departure_velocity: np.ndarray | None = None) -> PathHypotheses:
+        """The weighted path hypotheses of the gap from ``start`` to ``end`` (``path``: their shortest path).
+
+        ``departure_velocity`` (2,), the person track's velocity at ``start`` (m/s), weights each hypothesis by
+        how well its first ``departure_arc_m`` agree with the direction the person was walking.
+        """
         p, tp = self.params, self.tparams
         direct = trajectory_between(path, start, end, tp)
         t0, t1 = float(start.t), float(end.t)
@@ -395,6 +415,7 @@ class WhereaboutsModel:
             return single
         times = direct.times
         trajs, detours = [_with_speed(direct, length / dt)], [0.0]
+        heads = [_initial_direction(np.asarray(path.points, dtype=float), p.departure_arc_m)]
         for j, cell in enumerate(cand_cells):
             leg_a = self._trace(mcp_a, cell)
             leg_b = self._trace(mcp_b, cell)[::-1]
@@ -404,6 +425,7 @@ class WhereaboutsModel:
             target = None if look is None else look[j]
             trajs.append(_dwell_trajectory(pts, dwell_at, lp, times, start, end, target, p, tp))
             detours.append(max(0.0, lp - length))
+            heads.append(_initial_direction(pts, p.departure_arc_m))
         detours = np.asarray(detours)
         prior = np.exp(-detours / p.detour_scale_m)
         prior[0] = p.direct_weight
@@ -413,8 +435,22 @@ class WhereaboutsModel:
             xy = np.stack([tr.eyes[:, :2] for tr in trajs])
             seen = views.seen_time(times, xy, p)
         log_w = np.log(np.maximum(prior, 1e-300)) + seen / p.glance_s * math.log(max(1.0 - p.detect_prob, 1e-12))
+        if departure_velocity is not None and p.departure_kappa > 0:
+            v = np.asarray(departure_velocity, dtype=float)[:2]
+            speed = float(np.hypot(*v)) if np.all(np.isfinite(v)) else 0.0
+            if speed >= p.departure_min_speed_m_s:
+                log_w = log_w + p.departure_kappa * (np.asarray(heads) @ (v / speed) - 1.0)
         w = np.exp(log_w - log_w.max())
         return PathHypotheses(trajs, w / w.sum(), prior, seen, float(slack))
+
+
+def _initial_direction(points: np.ndarray, arc_m: float) -> np.ndarray:
+    """Unit vector from a polyline's start to its point ``arc_m`` along it (zero for a path that stays put)."""
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    s = min(arc_m, cum[-1])
+    d = np.array([np.interp(s, cum, points[:, 0]), np.interp(s, cum, points[:, 1])]) - points[0, :2]
+    n = float(np.hypot(*d))
+    return d / n if n > 1e-9 else np.zeros(2)
 
 
 def _with_speed(traj: Trajectory, speed: float) -> Trajectory:
