@@ -9,7 +9,9 @@ Also reported: the exact fine-grid search (``search_cell_m=None``) for the
 same queries and the length ratio of the default (pooled) search to the
 exact optimum — the price of its speed — the binary baseline view, and the
 view of every pair under 64 gaze hypotheses (what the probabilistic ``p_seen`` evaluates), and the
-view rendered from the house mesh under those hypotheses, per trajectory sample.
+view rendered from the house mesh under those hypotheses, per trajectory sample, and the path
+hypotheses of a gap with spare time (:class:`~tmm_prob.human.prism.WhereaboutsModel`: the two
+geodesic fields, the prism and a stop at each of 48 places in it), per gap.
 
 Run ``python benchmarks/bench_human.py`` (``--quick`` for a smoke run).
 Prints medians and writes ``benchmarks/results/bench_human.json``.
@@ -99,6 +101,30 @@ def _rendered_view_ms(grid, eyes, headings, objects, offsets, rng, n_samples: in
     return ms / n_samples, len(pose) / n_samples
 
 
+def _prism_ms(planner, grid, free, rng, repeats: int) -> tuple[float, int]:
+    """Median ms of the path hypotheses of one 20 s gap between two sightings 3 m apart, with 48 places on free
+    cells (each looking at a point 0.8 m off), and the number of hypotheses."""
+    from tmm_prob.human.prism import Places, PrismParams, WhereaboutsModel
+    from tmm_prob.observation import PersonSighting
+
+    cells = free[rng.choice(len(free), 200, replace=False)]
+    xy = grid.cell_to_world(cells[:, ::-1])
+    places = Places(xy, np.column_stack([xy + 0.8, np.full(len(xy), 0.9)]))
+    model = WhereaboutsModel(planner, PrismParams(), places=places)
+    a = grid.cell_to_world(free[len(free) // 2, ::-1])
+    b = planner.free.snap(a + np.array([3.0, 0.0]))[0]
+
+    def sighting(t, p):
+        return PersonSighting(t, np.r_[p, 1.0], np.eye(3) * 0.01, np.array([1.0, 0.0, 0.0]), 0.2)
+
+    path = planner.plan(a, b)
+    start, end = sighting(0.0, a), sighting(20.0, b)
+    hyp = model.hypotheses(path, start, end, None, np.random.default_rng(0), np.array([1.0, 0.0]))
+    ms, _ = _median_ms(lambda: model.hypotheses(path, start, end, None, np.random.default_rng(0),
+                                                np.array([1.0, 0.0])), repeats)
+    return ms, len(hyp.trajectories)
+
+
 def run(quick: bool = False, seed: int = 0) -> dict:
     """Time the two targets; returns the result dict (also what is written as JSON)."""
     rng = np.random.default_rng(seed)
@@ -136,6 +162,7 @@ def run(quick: bool = False, seed: int = 0) -> dict:
 
     t_hyp, _ = _median_ms(hypotheses, repeats)
     t_render, n_render = _rendered_view_ms(grid, eyes, headings, objects, offsets, rng, 5 if quick else 20, repeats)
+    t_prism, n_prism = _prism_ms(planner, grid, free, rng, repeats)
     planner.plan(start, goal)  # builds the MCP objects once
     exact.plan(start, goal)
     t_path, all_p = _median_ms(lambda: planner.plan(start, goal), repeats)
@@ -165,6 +192,8 @@ def run(quick: bool = False, seed: int = 0) -> dict:
         "gaze_hypotheses_views_median_ms": t_hyp,
         "rendered_view_ms_per_sample": t_render,
         "rendered_view_pairs_per_sample": n_render,
+        "prism_hypotheses_median_ms": t_prism,
+        "prism_hypotheses_per_gap": n_prism,
         "path_median_ms": t_path,
         "path_target_ms": TARGET_PATH_MS,
         "path_ms_all": all_p,
@@ -200,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"path across {r['grid_cells'][1]} x {r['grid_cells'][0]} cells: median {r['path_median_ms']:.1f} ms "
           f"(target <= {TARGET_PATH_MS:.0f} ms); exact fine search {r['path_exact_median_ms']:.1f} ms; "
           f"length / optimum median {ratio['median']}, max {ratio['max']} over {ratio['n']} queries")
+    print(f"path hypotheses of a 20 s gap: median {r['prism_hypotheses_median_ms']:.1f} ms "
+          f"({r['prism_hypotheses_per_gap']} hypotheses)")
     print(f"wrote {args.out}")
     return 0
 
