@@ -66,6 +66,10 @@ __all__ = ["PrismParams", "Places", "RobotViewMemory", "PathHypotheses", "Wherea
 class PrismParams:
     """Parameters of the path hypotheses between sightings.
 
+    The defaults are a-priori values (walking speeds of people indoors, a detour prior of a few metres);
+    ``experiments/prism_search.py`` compared them with their neighbours on training seeds 0-1 of the
+    default, bungalow and loft households, where every candidate lay within 0.004 m per object of them.
+
     Attributes
     ----------
     max_speed_m_s : float
