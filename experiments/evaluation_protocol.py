@@ -385,6 +385,16 @@ def markdown(summary: dict, config: dict, failures: list[dict] | None = None) ->
             if multi:
                 cells = [mode] + cells
             lines.append("| " + " | ".join(cells) + " |")
+    lost_lines = []
+    for mode in modes:
+        for h, s in summary[mode].items():
+            if h == POOLED or not s["lost_seeds"]:
+                continue
+            seeds = ", ".join(f"{x['seed']} ({x['smcc_prob']:.3f} vs {x['smcc_det']:.3f})" for x in s["lost_seeds"])
+            lost_lines.append(f"- {mode + ', ' if multi else ''}{h}: seeds lost (probabilistic vs deterministic "
+                              f"SMCC [m]): {seeds}")
+    if lost_lines:
+        lines += [""] + lost_lines
     commit = config.get("git_commit")
     lines += ["", f"Produced by `{command_line(config)}`"
               + (f" (commit {commit[:10]}{', uncommitted changes' if config.get('git_dirty') else ''})"
