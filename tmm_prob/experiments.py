@@ -674,8 +674,11 @@ def run_variants(
                                       "y": float(s.position[1]), "verdict": verdict})
                     traj = h.last_trajectory
                     if traj is not None and len(traj):
+                        # of several path hypotheses, the most probable one is drawn
+                        keep = (np.ones(len(traj), dtype=bool) if traj.branch is None
+                                else traj.branch == int(np.argmax(traj.branch_weights)))
                         paths[v].extend((float(a), float(b), float(c)) for a, b, c in
-                                        zip(traj.times, traj.eyes[:, 0], traj.eyes[:, 1]))
+                                        zip(traj.times[keep], traj.eyes[keep, 0], traj.eyes[keep, 1]))
             dt_h = time.perf_counter() - t0
             timings[v]["human_s"] += dt_h
             for oid in res.relocated:
