@@ -92,6 +92,7 @@ from .trajectory import (
     PathPlanner,
     Trajectory,
     TrajectoryParams,
+    sample_speeds,
     trajectory_at_sighting,
     trajectory_between,
 )
@@ -682,7 +683,7 @@ class HumanBeliefInference(SightingPipeline):
             return None
         cat = [np.concatenate([getattr(tr, a) for tr, _, _ in parts]) for a in
                ("times", "eyes", "headings", "heading_sigma", "dwell_s")]
-        speed = np.concatenate([_speeds(tr) for tr, _, _ in parts])
+        speed = np.concatenate([sample_speeds(tr) for tr, _, _ in parts])
         keep = cat[0] > t
         modes = {tr.mode for tr, _, _ in parts}
         hist = Trajectory(*(c[keep] for c in cat), True, modes.pop() if len(modes) == 1 else "history",
@@ -903,11 +904,3 @@ class HumanBeliefInference(SightingPipeline):
                                      float(ps[k]), tuple(cs) if len(cs) > 1 else ()))
         return BeliefState(objs, t=self._t)
 
-
-def _speeds(traj: Trajectory) -> np.ndarray:
-    """Per sample, the walking speed ``traj`` carries, or the one its positions and times give."""
-    if traj.speed_m_s is not None:
-        return np.asarray(traj.speed_m_s, dtype=float)
-    if len(traj) > 1 and np.all(np.diff(traj.times) > 0):
-        return np.hypot(*np.gradient(traj.eyes[:, :2], traj.times, axis=0).T)
-    return np.zeros(len(traj))

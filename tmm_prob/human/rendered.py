@@ -35,6 +35,7 @@ import numpy as np
 
 from ..errors import InputTypeError, ValidationError
 from ..validation import check_array, check_positive
+from .trajectory import sample_speeds
 from .visibility import check_class_sizes
 
 __all__ = ["RenderedViewParams", "RenderedView", "TriangleMesh", "box_triangles", "grid_mesh"]
@@ -199,11 +200,7 @@ class RenderedView:
         The speed along the path decides (``traj.speed_m_s`` where the trajectory carries it); a single sample (or samples at one time) takes ``speed_m_s``
         (e.g. the person track's).
         """
-        speed = np.full(len(traj), float(speed_m_s))
-        if getattr(traj, "speed_m_s", None) is not None:
-            speed = np.asarray(traj.speed_m_s, dtype=float)
-        elif len(traj) > 1 and np.all(np.diff(traj.times) > 0):
-            speed = np.hypot(*np.gradient(traj.eyes[:, :2], traj.times, axis=0).T)
+        speed = sample_speeds(traj, speed_m_s)
         standing = speed < self.params.slow_speed_m_s
         return np.where(standing[None, :], np.asarray(hypothesis_pitch, dtype=float)[:, None],
                         self.params.walk_pitch_rad)

@@ -58,6 +58,7 @@ __all__ = [
     "trajectory_between",
     "trajectory_from_poses",
     "trajectory_at_sighting",
+    "sample_speeds",
 ]
 
 log = logging.getLogger(__name__)
@@ -464,6 +465,17 @@ def trajectory_between(
     dwell = np.full(n, (t1 - t0) / n)
     return Trajectory(times, eyes, _wrap(headings), sigma, dwell, bool(path.reachable), "astar",
                       bool(path.snapped_start or path.snapped_goal), length)
+
+
+def sample_speeds(traj, fallback_m_s: float = 0.0) -> np.ndarray:
+    """Per sample, the walking speed ``traj`` carries (``speed_m_s``), else the one its positions and strictly
+    increasing times give, else ``fallback_m_s``; metres per second."""
+    speed = getattr(traj, "speed_m_s", None)
+    if speed is not None:
+        return np.asarray(speed, dtype=float)
+    if len(traj) > 1 and np.all(np.diff(traj.times) > 0):
+        return np.hypot(*np.gradient(traj.eyes[:, :2], traj.times, axis=0).T)
+    return np.full(len(traj), float(fallback_m_s))
 
 
 def trajectory_at_sighting(
