@@ -19,7 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-NAMES = ("sim", "perception", "factor_graph", "human")
+NAMES = ("sim", "perception", "factor_graph", "human", "long_run")
 
 
 def _load_module(name: str):
@@ -82,6 +82,14 @@ def table(results: dict[str, dict]) -> str:
             add(f"view rendered from the house mesh under {h['gaze_hypotheses']} gaze hypotheses, per sample "
                 f"({h['rendered_view_pairs_per_sample']:.0f} candidate objects)",
                 f"{h['rendered_view_ms_per_sample']:.2f} ms", "–", None, "python benchmarks/bench_human.py")
+    lr = results.get("long_run")
+    if lr:
+        add(f"whole pipeline, {lr['duration_s']:.0f} s CleanUp at {lr['rate_hz']:g} Hz: RSS growth, first 10 % to the end",
+            f"{100 * lr['rss_growth']:+.1f} % ({lr['rss_first_slice_mb']:.0f} → {lr['rss_end_mb']:.0f} MB)",
+            f"< {100 * lr['targets']['rss_growth']:.0f} %", lr["meets_rss_target"], "python benchmarks/bench_long_run.py")
+        add("same run: per-frame time, last 10 % / median slice",
+            f"{lr['time_ratio_last_slice']:.2f} (median {lr['median_ms']['frame']:.0f} ms)",
+            f"≤ {lr['targets']['time_ratio_last_slice']}", lr["meets_time_target"], "python benchmarks/bench_long_run.py")
     head = ["| what | median | target | met | command |", "|---|---|---|---|---|"]
     return "\n".join(head + rows)
 

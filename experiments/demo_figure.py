@@ -20,7 +20,7 @@ sys.path.insert(0, str(ROOT / "experiments"))
 from _readme import replace_block  # noqa: E402
 
 from tmm_prob.experiments import RunConfig, run_comparison  # noqa: E402
-from tmm_prob.report import markdown_table, summary_table, write_report  # noqa: E402
+from tmm_prob.report import episode_line, markdown_table, summary_table, write_report  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     result = run_comparison(RunConfig(seed=args.seed, duration_s=args.duration, curve_every=2, metrics_every=10))
-    out = write_report(result, args.out)
+    out = write_report(result, args.out, overwrite=True)
     wall = time.perf_counter() - t0
     heads, cells = summary_table(result.summary())
     table = markdown_table(heads, cells)
@@ -41,9 +41,10 @@ def main(argv: list[str] | None = None) -> int:
         fig_dir = ROOT / "docs" / "figures"
         fig_dir.mkdir(parents=True, exist_ok=True)
         shutil.copy(out / "figure.png", fig_dir / "demo.png")
-        n = len(next(iter(result.variants.values())).frames["t"])
+        rows = len(next(iter(result.variants.values())).frames["t"])
         replace_block("demo", "\n".join([
-            f"ParentsAreOut, default household, seed {args.seed}, {n} frames at {result.config.rate_hz:g} Hz, "
+            f"ParentsAreOut, default household, seed {args.seed}, "
+            f"{episode_line(result.config, len(result.person_path), rows)}; "
             f"ground-truth perception; produced by `python experiments/demo_figure.py --seed {args.seed}` "
             f"({wall:.0f} s on this 2-core machine, of which the run itself {result.timings['total']:.0f} s).",
             "",

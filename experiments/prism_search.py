@@ -52,6 +52,10 @@ CANDIDATES: dict[str, dict] = {
     "detour_8m": {"prism": {"detour_scale_m": 8.0}},
     "detect_0.95": {"prism": {"detect_prob": 0.95}},
     "detour_8m_detect_0.95": {"prism": {"detour_scale_m": 8.0, "detect_prob": 0.95}},
+    "scan_0.25": {"scan_sigma_rad": 0.25, "scan_tau_s": 1.0},
+    "scan_0.4": {"scan_sigma_rad": 0.4, "scan_tau_s": 1.0},
+    "scan_0.6": {"scan_sigma_rad": 0.6, "scan_tau_s": 1.0},
+    "scan_0.4_tau3": {"scan_sigma_rad": 0.4, "scan_tau_s": 3.0},
 }
 
 

@@ -4,7 +4,7 @@ import sys
 import numpy as np
 import pytest
 
-from tmm_prob.belief import load_belief, save_belief
+from tmm_prob.belief import BeliefState, GaussianComponent, ObjectBelief, load_belief, save_belief
 from tmm_prob.cli import COMMAND_MODULES, build_parser, main
 
 from .conftest import make_belief
@@ -26,10 +26,20 @@ def test_belief_command(tmp_path, capsys):
     path = save_belief(b, tmp_path / "b.json")
     assert main(["belief", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "mug_0" in out and "plate_0" in out
+    assert "mug_0" in out and "plate_0" in out and "max sigma [m]" in out and " 0.050 " in out
     assert main(["belief", str(path), "--object", "mug_0"]) == 0
     out = capsys.readouterr().out
-    assert "sigma [m]: [0.05 0.05 0.05]" in out and "cov [m^2]" in out
+    assert "sigma x, y, z [m]:   (0.050, 0.050, 0.050)" in out and "cov [m^2] row 0:    (0.0025, 0, 0)" in out
+    mixed = make_belief(["mug"], covs=0.05)
+    obj = mixed[mixed.ids[0]]
+    far = obj.mean + [2.0, 0.0, 0.0]
+    two = ObjectBelief(obj.id, obj.cls, obj.mean, obj.cov, p_seen=0.25,
+                       components=(GaussianComponent(0.75, obj.mean, obj.cov), GaussianComponent(0.25, far, obj.cov)))
+    save_belief(BeliefState([two]), tmp_path / "m.json")
+    assert main(["belief", str(tmp_path / "m.json"), "--object", obj.id]) == 0
+    out = capsys.readouterr().out
+    assert "p_seen: 0.250   (probability that the person has seen" in out
+    assert "a mixture of 2 places" in out and "1: weight 0.250" in out and "weight 1 - p_seen" in out
 
 
 def test_bad_arguments_give_one_line_errors(tmp_path, capsys):
@@ -79,8 +89,19 @@ def test_experiment_commands_reject_bad_arguments(tmp_path, capsys):
         main(["run", "--perception", "yolo", "--out", str(tmp_path)])
     assert exc.value.code == 2
     assert main(["run", "--duration", "-2", "--out", str(tmp_path)]) == 1
-    assert "duration_s must be > 0" in capsys.readouterr().err
+    assert "--duration must be > 0" in capsys.readouterr().err
     assert main(["run", "--perception", "learned", "--out", str(tmp_path)]) == 1
     assert "learned" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["sweep", "--seeds", "x-y", "--out", str(tmp_path)])
+
+
+def test_progress_bars_only_where_asked(tmp_path, capsys):
+    """Not a terminal (pytest's capture): no bar unless ``--progress always``; the bar shows a total."""
+    argv = ["simulate", "ParentsAreOut", "--seed", "1", "--duration", "0.3", "--rate", "10"]
+    assert main(argv + ["--out", str(tmp_path / "a")]) == 0
+    assert "step" not in capsys.readouterr().err
+    assert main(["--progress", "always"] + argv + ["--out", str(tmp_path / "b")]) == 0
+    assert "/3 [" in capsys.readouterr().err  # 3 steps: the total is known
+    assert main(["--progress", "never"] + argv + ["--out", str(tmp_path / "c")]) == 0
+    assert "step" not in capsys.readouterr().err

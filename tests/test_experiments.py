@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,7 @@ from tmm_prob.experiments import (
     run_sweep,
     save_rows,
 )
+from tmm_prob.io import seal_directory
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = RunConfig(duration_s=3.0, metrics_every=3, expected_smcc_samples=16, checkpoints=3)
@@ -73,9 +73,12 @@ def test_save_and_load_round_trip(comparison, tmp_path):
 
 
 def test_load_result_errors(tmp_path):
-    with pytest.raises(FormatError, match="no config.json"):
+    with pytest.raises(FormatError, match="no MANIFEST.json"):
         load_result(tmp_path)
     (tmp_path / "config.json").write_text('{"format": "tmm_prob.result", "format_version": 99}')
+    with pytest.raises(FormatError, match="no MANIFEST.json"):
+        load_result(tmp_path)
+    seal_directory(tmp_path, "result")
     with pytest.raises(FormatError, match="format_version"):
         load_result(tmp_path)
 
@@ -142,21 +145,26 @@ def test_bad_scheduler_address():
         run_sweep([], scheduler="localhost")
 
 
-def test_notebook_runs_headless_on_a_small_sweep(tmp_path):
+def test_notebook_makes_its_sweep_on_a_fresh_clone_and_shows_its_figure(tmp_path, monkeypatch):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
-    from tmm_prob.cli import main
-
-    sweep = tmp_path / "sweep"
-    assert main(["sweep", "--seeds", "0-1", "--duration", "1", "--workers", "0", "--out", str(sweep)]) == 0
+    pytest.importorskip("matplotlib_inline")
     nb = nbformat.read(ROOT / "notebooks" / "analysis.ipynb", as_version=4)
-    os.environ["TMM_SWEEP_DIR"] = str(sweep)
-    try:
-        client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
-                                         resources={"metadata": {"path": str(ROOT / "notebooks")}})
-        client.execute()
-    finally:
-        os.environ.pop("TMM_SWEEP_DIR", None)
+    # papermill-style: a cell after the one tagged "parameters" makes the sweep tiny
+    k = next(i for i, c in enumerate(nb.cells) if "parameters" in c.metadata.get("tags", []))
+    nb.cells.insert(k + 1, nbformat.v4.new_code_cell("SEEDS = [0, 1]\nDURATION_S = 1.0\nWORKERS = 0"))
+    # a fresh clone: the notebook's folder beside a results/ without a sweep (here under tmp_path, not the repo's)
+    (tmp_path / "notebooks").mkdir()
+    monkeypatch.delenv("TMM_SWEEP_DIR", raising=False)
+    monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")  # what Jupyter's kernel uses
+    client = nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
+                                     resources={"metadata": {"path": str(tmp_path / "notebooks")}})
+    client.execute()
+    sweep = tmp_path / "results" / "sweep"
+    assert (sweep / "summary.parquet").is_file() and len(list((sweep / "runs").iterdir())) == 2
     text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    assert "holds no sweep: making a small one (2 seeds x 1 s of ParentsAreOut)" in text
     assert "mean inference error ratio over 2 seeds" in text
     assert "1-sigma" in text
+    figure = next(c for c in nb.cells if c.get("id") == "figure")
+    assert any("image/png" in o.get("data", {}) for o in figure.outputs)  # drawn inline, not into Agg

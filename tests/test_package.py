@@ -1,12 +1,82 @@
 """Package-level guarantees: a light import, no pickle, the README and CI agree."""
 
+import functools
 import re
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY = ("torch", "transformers", "open3d", "gtsam", "sentence_transformers", "matplotlib", "cv2", "dask")
+HEAVY = ("torch", "transformers", "open3d", "gtsam", "sentence_transformers", "matplotlib", "cv2", "dask", "pandas")
+
+# Modules that `import tmm_prob` and `tmm-prob --help` must not import (each costs from a tenth of a second to
+# several seconds); a submodule counts as its package (scipy.stats._stats_py is scipy.stats).
+NOT_AT_START = ("scipy.stats", "scipy.optimize", "torch", "transformers", "open3d", "matplotlib", "pandas")
+START_COMMANDS = {
+    "import tmm_prob": ("-c", "import tmm_prob"),
+    "tmm-prob --help": ("-m", "tmm_prob", "--help"),
+}
+# Still imported, through a module-level import outside this file's reach; strict, so the fix shows up as XPASS.
+KNOWN_AT_START: dict[tuple[str, str], str] = {}
+
+
+@functools.cache
+def _modules_imported(command: str) -> frozenset[str]:
+    """Names of the modules a fresh interpreter imports to run ``command``, read from ``python -X importtime``."""
+    out = subprocess.run([sys.executable, "-X", "importtime", *START_COMMANDS[command]],
+                         capture_output=True, text=True, check=True, cwd=ROOT)
+    # lines read "import time:  <self us> | <cumulative us> | <indent><module>"; the header has no numbers
+    rows = (line.split("|") for line in out.stderr.splitlines() if line.startswith("import time:"))
+    return frozenset(r[2].strip() for r in rows if len(r) == 3 and r[1].strip().isdigit())
+
+
+def _start_cases():
+    for command in START_COMMANDS:
+        for module in NOT_AT_START:
+            reason = KNOWN_AT_START.get((command, module))
+            marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
+            yield pytest.param(command, module, marks=marks, id=f"{command}-{module}")
+
+
+@pytest.mark.parametrize(("command", "module"), list(_start_cases()))
+def test_start_up_does_not_import(command, module):
+    imported = _modules_imported(command)
+    assert "tmm_prob" in imported  # the importtime output was read
+    offenders = sorted(m for m in imported if m == module or m.startswith(module + "."))
+    assert offenders == [], f"{command!r} imports {offenders[:5]}"
+
+
+def test_import_tmm_prob_imports_no_third_party_package():
+    imported = _modules_imported("import tmm_prob")
+    assert "tmm_prob" in imported
+    assert {m.split(".")[0] for m in imported} & {"numpy", "scipy"} == set()
+
+
+def test_public_names_load_on_first_use():
+    code = (
+        "import sys, tmm_prob;"
+        "from tmm_prob import *;"
+        "missing = [n for n in tmm_prob.__all__ if n not in globals() or n not in dir(tmm_prob)];"
+        "print(missing, sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'numpy'}))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    # every public name imports; they need numpy but not scipy
+    assert out.stdout.strip() == "[] ['numpy']", out.stdout
+
+
+def test_public_names_are_the_defining_objects():
+    import tmm_prob
+    from tmm_prob import belief, errors, metrics, observation
+
+    assert tmm_prob.smcc is metrics.smcc
+    assert tmm_prob.BeliefState is belief.BeliefState
+    assert tmm_prob.Frame is observation.Frame
+    assert tmm_prob.TmmProbError is errors.TmmProbError
+    assert tmm_prob.__version__ == "0.1.0"
+    with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
+        tmm_prob.no_such_name  # noqa: B018
 
 
 def test_import_is_light():

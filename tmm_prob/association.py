@@ -26,7 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 __all__ = ["min_cost_assignment", "gated_assignment", "Assignment", "BIG_COST"]
 
@@ -53,6 +52,8 @@ def min_cost_assignment(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"cost must be a 2-D matrix, got shape {cost.shape}")
     if cost.size == 0:
         return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+    from scipy.optimize import linear_sum_assignment  # lazy: keeps `import tmm_prob` and --help light
+
     rows, cols = linear_sum_assignment(cost)
     return rows, cols
 
@@ -121,6 +122,8 @@ def gated_assignment(
     np.fill_diagonal(F, fp)
     blocks.append(F)
     A = np.hstack(blocks)
+    from scipy.optimize import linear_sum_assignment
+
     rows, cols = linear_sum_assignment(A)
     out: list[Assignment] = []
     n_reloc = m if len(blocks) == 3 else 0

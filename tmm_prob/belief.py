@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 
 from .errors import FormatError, InputTypeError, ValidationError
-from .validation import check_array, check_covariance, check_int, check_vector
+from .io.files import read_json, write_text_atomic
+from .validation import check_array, check_covariance, check_int, check_vector, describe, file_number
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -181,34 +182,105 @@ class ObjectBelief:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], where: str = "object") -> ObjectBelief:
-        """Build from :meth:`to_dict` output; a missing or bad field raises :class:`FormatError` naming it."""
+    def from_dict(cls, d: Any, where: str = "object") -> ObjectBelief:
+        """Build from :meth:`to_dict` output; a missing or bad field raises :class:`FormatError` naming it.
+
+        The JSON types are checked strictly: numbers must be JSON numbers (not strings, not booleans)
+        and finite, ``mean`` a list of 3 and ``cov`` a 3x3 nested list, ``components`` a list of objects.
+        """
         if not isinstance(d, Mapping):
             raise FormatError(f"{where} must be a JSON object, got {type(d).__name__}")
         for key in ("id", "cls", "mean"):
             if key not in d:
                 raise FormatError(f"{where} is missing the field {key!r}")
-        where = f"{where} (id {d['id']!r})"
+        oid = _json_string(d["id"], where, "id")
+        where = f"{where} (id {describe(oid)})"
+        obj_cls = _json_string(d["cls"], where, "cls")
+        mean = _json_array(d["mean"], where, "mean", (3,))
+        cov = None if d.get("cov") is None else _json_cov(d["cov"], where, "cov")
+        status = d.get("status", "tracked")
+        if not isinstance(status, str) or status not in STATUSES:
+            raise FormatError(f"{where}: field 'status' must be one of {STATUSES}, got {describe(status)}")
+        last_seen = None if d.get("last_seen") is None else _json_number(d["last_seen"], where, "last_seen")
+        n_obs = d.get("n_obs", 0)
+        if isinstance(n_obs, bool) or not isinstance(n_obs, int) or not 0 <= n_obs <= _MAX_COUNT:
+            raise FormatError(f"{where}: field 'n_obs' must be an integer in [0, {_MAX_COUNT}], got {describe(n_obs)}")
+        p_seen = None if d.get("p_seen") is None else _json_number(d["p_seen"], where, "p_seen", 0.0, 1.0)
+        raw_components = d.get("components", [])
+        if not isinstance(raw_components, list):
+            raise FormatError(f"{where}: field 'components' must be a list, got {type(raw_components).__name__}")
+        components = []
+        for k, c in enumerate(raw_components):
+            name = f"components[{k}]"
+            if not isinstance(c, Mapping):
+                raise FormatError(f"{where}: field {name!r} must be a JSON object, got {type(c).__name__}")
+            for key in ("weight", "mean"):
+                if key not in c:
+                    raise FormatError(f"{where}: field {name!r} is missing the field {key!r}")
+            weight = _json_number(c["weight"], where, f"{name}.weight", 0.0, 1.0)
+            c_mean = _json_array(c["mean"], where, f"{name}.mean", (3,))
+            c_cov = None if c.get("cov") is None else _json_cov(c["cov"], where, f"{name}.cov")
+            try:
+                components.append(GaussianComponent(weight, c_mean, c_cov))
+            except (TypeError, ValueError, ArithmeticError) as exc:
+                raise FormatError(f"{where}: field {name!r}: {_one_line(exc)}") from exc
         try:
-            components = tuple(
-                GaussianComponent(c["weight"], c["mean"], c.get("cov")) for c in d.get("components", ())
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise FormatError(f"{where}: field 'components' is malformed: {exc}") from exc
-        try:
-            return cls(
-                id=d["id"],
-                cls=d["cls"],
-                mean=d["mean"],
-                cov=d.get("cov"),
-                status=d.get("status", "tracked"),
-                last_seen=d.get("last_seen"),
-                n_obs=d.get("n_obs", 0),
-                p_seen=d.get("p_seen"),
-                components=components,
-            )
-        except (TypeError, ValueError) as exc:
-            raise FormatError(f"{where}: {exc}") from exc
+            return cls(id=oid, cls=obj_cls, mean=mean, cov=cov, status=status, last_seen=last_seen, n_obs=n_obs,
+                       p_seen=p_seen, components=tuple(components))
+        except (TypeError, ValueError, ArithmeticError) as exc:
+            raise FormatError(f"{where}: {_one_line(exc)}") from exc
+
+
+# Strict readers of untrusted JSON values (used by the from_dict methods) ----
+#: Largest count (``n_obs``) a belief file may hold: what fits an int64.
+_MAX_COUNT = 2**63 - 1
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
+def _json_string(value: Any, where: str, name: str) -> str:
+    if not isinstance(value, str) or not value:
+        raise FormatError(f"{where}: field {name!r} must be a non-empty string, got {describe(value)}")
+    return value
+
+
+def _json_number(value: Any, where: str, name: str, lo: float | None = None, hi: float | None = None) -> float:
+    """``value`` as a finite float (a JSON number, not a bool or a string), optionally in ``[lo, hi]``."""
+    return file_number(value, f"{where}: field {name!r}", lo, hi)
+
+
+def _json_array(value: Any, where: str, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """A nested JSON list of finite numbers of exactly ``shape``, as a float array."""
+
+    def walk(v: Any, field_name: str, dims: tuple[int, ...]) -> Any:
+        if not dims:
+            return _json_number(v, where, field_name)
+        if not isinstance(v, list) or len(v) != dims[0]:
+            what = "numbers" if len(dims) == 1 else f"lists of {dims[1]} numbers"
+            raise FormatError(f"{where}: field {field_name!r} must be a list of {dims[0]} {what}, "
+                              f"got {describe(v)}")
+        return [walk(x, f"{field_name}[{k}]", dims[1:]) for k, x in enumerate(v)]
+
+    return np.array(walk(value, name, shape), dtype=float)
+
+
+#: Largest covariance entry a belief file may hold, m² (a 1-sigma of 1000 km; anything larger is corrupt).
+MAX_COV_ENTRY_M2 = 1e12
+
+
+def _json_cov(value: Any, where: str, name: str) -> np.ndarray:
+    """A 3x3 nested JSON list that is a symmetric positive-definite covariance of a sensible size."""
+    cov = _json_array(value, where, name, (3, 3))
+    if np.abs(cov).max() > MAX_COV_ENTRY_M2:
+        raise FormatError(f"{where}: field {name!r} has an entry of {np.abs(cov).max():.3g} m², out of range "
+                          f"(at most {MAX_COV_ENTRY_M2:g})")
+    try:
+        return check_covariance(cov, repr(name))
+    except ValueError as exc:
+        raise FormatError(f"{where}: field {_one_line(exc)}") from exc
 
 
 class BeliefState(Mapping[str, ObjectBelief]):
@@ -350,29 +422,40 @@ class BeliefState(Mapping[str, ObjectBelief]):
         """Build from :meth:`to_dict` output; a malformed input raises :class:`FormatError` naming the field."""
         if not isinstance(d, Mapping):
             raise FormatError(f"a belief must be a JSON object, got {type(d).__name__}")
+        schema = d.get("schema", "tmm_prob.belief")
+        if schema != "tmm_prob.belief":
+            raise FormatError(f"field 'schema' must be 'tmm_prob.belief', got {describe(schema)}")
         version = d.get("schema_version")
         if version is None:
             raise FormatError("belief is missing the field 'schema_version'")
-        if version != SCHEMA_VERSION:
-            raise FormatError(f"field 'schema_version' must be {SCHEMA_VERSION}, got {version!r}")
+        if isinstance(version, bool) or not isinstance(version, int) or version != SCHEMA_VERSION:
+            raise FormatError(f"field 'schema_version' must be {SCHEMA_VERSION}, got {describe(version)}")
         objects = d.get("objects")
         if not isinstance(objects, list):
             raise FormatError(f"field 'objects' must be a list, got {type(objects).__name__}")
         t = d.get("t")
-        if t is not None and not isinstance(t, (int, float)):
-            raise FormatError(f"field 't' must be a number or null, got {t!r}")
+        if t is not None:
+            if isinstance(t, bool) or not isinstance(t, (int, float)):
+                raise FormatError(f"field 't' must be a number or null, got {describe(t)}")
+            t = _json_number(t, "belief", "t")
         beliefs = [ObjectBelief.from_dict(o, where=f"objects[{k}]") for k, o in enumerate(objects)]
         try:
             return cls(beliefs, t=t)
         except ValueError as exc:
-            raise FormatError(f"field 'objects': {exc}") from exc
+            raise FormatError(f"field 'objects': {_one_line(exc)}") from exc
 
 
 def save_belief(belief: BeliefState, path: str | Path) -> Path:
-    """Write ``belief`` to ``path`` as JSON and return the path."""
-    path = Path(path)
-    path.write_text(json.dumps(belief.to_dict(), indent=1))
-    return path
+    """Write ``belief`` to ``path`` as JSON (atomically: a reader never sees a half-written file).
+
+    Raises
+    ------
+    ValidationError
+        If the belief's time ``t`` is not finite (such a file could not be read back).
+    """
+    if belief.t is not None and not math.isfinite(belief.t):
+        raise ValidationError(f"belief t must be finite to be saved, got {belief.t!r}")
+    return write_text_atomic(Path(path), json.dumps(belief.to_dict(), indent=1))
 
 
 def load_belief(path: str | Path) -> BeliefState:
@@ -381,11 +464,12 @@ def load_belief(path: str | Path) -> BeliefState:
     Raises
     ------
     FormatError
-        If the file is not JSON or a field is missing or malformed (the message names it).
+        If the file is missing, a folder, not UTF-8 text, not JSON, or a field is missing or malformed
+        (a one-line message naming the file and the field).
     """
     path = Path(path)
+    data = read_json(path, "belief file")
     try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{path} is not valid JSON: {exc}") from exc
-    return BeliefState.from_dict(data)
+        return BeliefState.from_dict(data)
+    except FormatError as exc:
+        raise FormatError(f"belief file {path}: {exc}") from exc

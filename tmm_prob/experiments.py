@@ -65,6 +65,8 @@ __all__ = [
     "make_jobs",
     "sweep_job",
     "run_sweep",
+    "SweepInterrupted",
+    "finished_job",
     "save_rows",
     "load_rows",
     "make_perception",
@@ -82,6 +84,8 @@ TRAJECTORY_MODES = ("astar", "ground_truth", "none")
 PERCEPTION_CHOICES = ("ground_truth", "noise_model", "noise_model:clean", "noise_model:paper_like",
                       "noise_model:hard", "learned")
 RESULT_FORMAT_VERSION = 1
+#: Manifest kinds that hold a result: a bare result folder and a report folder (a result plus its report).
+RESULT_KINDS = ("result", "report")
 
 
 def _normalise_perception(spec: str, field_name: str) -> str:
@@ -307,8 +311,24 @@ class EpisodeResult:
         return rows
 
     # -- I/O ---------------------------------------------------------------------
-    def save(self, directory: str | Path) -> Path:
-        """Write the result to ``directory`` in open formats; returns the directory."""
+    def save(self, directory: str | Path, overwrite: bool = False) -> Path:
+        """Write the result to ``directory`` in open formats, all at once; returns the directory.
+
+        The folder is built in a temporary sibling and renamed into place with its manifest
+        (:func:`~tmm_prob.io.atomic_directory`): an interrupted save leaves nothing a reader accepts.
+        An existing folder is replaced only with ``overwrite``, or when it holds a complete result
+        of the same config (rewriting it reproduces it); checked before anything is written.
+        """
+        from .io import atomic_directory, same_output
+
+        replace_ok = overwrite or same_output(directory, RESULT_KINDS, self.config.to_dict())
+        with atomic_directory(directory, "result", self.config.to_dict(), overwrite=replace_ok) as tmp:
+            self.write_files(tmp)
+        return Path(directory)
+
+    def write_files(self, directory: str | Path) -> Path:
+        """Write the result's files into the existing folder ``directory`` (no manifest; :meth:`save` is
+        the atomic way).  Used by :meth:`save` and by the report writer."""
         out = Path(directory)
         (out / "beliefs").mkdir(parents=True, exist_ok=True)
         meta = {
@@ -363,64 +383,79 @@ def _file_tag(variant_name: str) -> str:
 
 
 def load_result(directory: str | Path) -> EpisodeResult:
-    """Read a result written by :meth:`EpisodeResult.save`.
+    """Read a result written by :meth:`EpisodeResult.save` (or a report folder of :func:`~tmm_prob.report.write_report`).
+
+    Only the files the folder's manifest lists are read, so nothing written into the folder later
+    (an older run's checkpoints, say) is mixed in.
 
     Raises
     ------
     FormatError
-        If the directory is not a result of a supported version (the message names what is wrong).
+        If the folder is incomplete (no manifest: interrupted), was changed after it was written, or is
+        not a result of a supported version; the one-line message names the file and the field.
     """
     import pandas as pd
 
+    from .io import read_json, read_manifest
+
     d = Path(directory)
-    cfg_path = d / "config.json"
-    if not cfg_path.is_file():
-        raise FormatError(f"{d} is not a tmm_prob result directory (no config.json)")
-    try:
-        meta = json.loads(cfg_path.read_text())
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{cfg_path} is not valid JSON: {exc}") from exc
-    if meta.get("format") != "tmm_prob.result":
-        raise FormatError(f"{cfg_path}: field 'format' must be 'tmm_prob.result', got {meta.get('format')!r}")
+    files = set(read_manifest(d, RESULT_KINDS)["files"])
+    meta = read_json(d / "config.json", "result config")
+    if not isinstance(meta, dict) or meta.get("format") != "tmm_prob.result":
+        got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+        raise FormatError(f"{d / 'config.json'}: field 'format' must be 'tmm_prob.result', got {got!r}")
     if meta.get("format_version") != RESULT_FORMAT_VERSION:
-        raise FormatError(
-            f"{cfg_path}: field 'format_version' must be {RESULT_FORMAT_VERSION}, got {meta.get('format_version')!r}"
-        )
-    config = RunConfig.from_dict(meta["config"])
-    df = pd.read_csv(d / "frames.csv")
-    events = json.loads((d / "events.json").read_text())
-    extra = json.loads((d / "paths.json").read_text())
-    variants: dict[str, VariantResult] = {}
-    vcols = list(Variant.__dataclass_fields__)
-    for key, vd in meta["variants"].items():
-        variant = Variant(**vd)
-        sub = df[(df[vcols] == pd.Series(vd)).all(axis=1)]
-        frames = {c: sub[c].tolist() for c in sub.columns if c not in vcols + ["scenario", "seed", "household"]}
-        tag = _file_tag(key)
-        beliefs = {name: load_belief(d / "beliefs" / f"final_{name}{tag}.json") for name in ("robot", "human_inferred")}
-        cps = []
-        k = 0
-        while (d / "beliefs" / f"checkpoint_{k}_robot{tag}.json").exists():
-            cps.append({name: load_belief(d / "beliefs" / f"checkpoint_{k}_{name}{tag}.json")
-                        for name in ("robot", "human_inferred")})
-            cps[-1]["t"] = cps[-1]["robot"].t
+        raise FormatError(f"{d / 'config.json'}: field 'format_version' must be {RESULT_FORMAT_VERSION}, "
+                          f"got {meta.get('format_version')!r}")
+
+    def belief(name: str):
+        rel = f"beliefs/{name}.json"
+        if rel not in files:
+            raise FormatError(f"{d} is incomplete: {rel} is not in its manifest")
+        return load_belief(d / rel)
+
+    def checkpoints(stem: str, names: tuple[str, str]) -> list[dict]:
+        out, k = [], 0
+        while f"beliefs/checkpoint_{k}_{names[0]}{stem}.json" in files:
+            cp = {n: belief(f"checkpoint_{k}_{n}{stem}") for n in names}
+            cp["t"] = cp[names[0]].t
+            out.append(cp)
             k += 1
-        variants[key] = VariantResult(
-            variant, frames, events["variants"].get(key, []), beliefs, cps,
-            np.asarray(extra["inferred_paths"].get(key, []), float).reshape(-1, 3),
-            extra["variant_timings"].get(key, {}), extra["variant_stats"].get(key, {}),
+        return out
+
+    try:
+        config = RunConfig.from_dict(meta["config"])
+        try:
+            df = pd.read_csv(d / "frames.csv")
+        except (ValueError, OSError, pd.errors.ParserError) as exc:
+            raise FormatError(f"{d / 'frames.csv'} cannot be read: {str(exc).splitlines()[0]}") from None
+        events = read_json(d / "events.json", "result events")
+        extra = read_json(d / "paths.json", "result paths")
+        variants: dict[str, VariantResult] = {}
+        vcols = list(Variant.__dataclass_fields__)
+        for key, vd in meta["variants"].items():
+            variant = Variant(**vd)
+            sub = df[(df[vcols] == pd.Series(vd)).all(axis=1)]
+            frames = {c: sub[c].tolist() for c in sub.columns if c not in vcols + ["scenario", "seed", "household"]}
+            tag = _file_tag(key)
+            beliefs = {name: belief(f"final_{name}{tag}") for name in ("robot", "human_inferred")}
+            variants[key] = VariantResult(
+                variant, frames, events["variants"].get(key, []), beliefs,
+                checkpoints(tag, ("robot", "human_inferred")),
+                np.asarray(extra["inferred_paths"].get(key, []), float).reshape(-1, 3),
+                extra["variant_timings"].get(key, {}), extra["variant_stats"].get(key, {}),
+            )
+        truth = {name: belief(f"final_{name}") for name in ("true", "human_true")}
+        return EpisodeResult(
+            config, variants, truth, checkpoints("", ("true", "human_true")),
+            np.asarray(extra["person_path"], float).reshape(-1, 3),
+            load_map(d / "map.yaml"), events["simulator"], meta.get("timings", {}), meta.get("sim_stats", {}),
         )
-    truth = {name: load_belief(d / "beliefs" / f"final_{name}.json") for name in ("true", "human_true")}
-    tcps = []
-    k = 0
-    while (d / "beliefs" / f"checkpoint_{k}_true.json").exists():
-        tcps.append({name: load_belief(d / "beliefs" / f"checkpoint_{k}_{name}.json") for name in ("true", "human_true")})
-        tcps[-1]["t"] = tcps[-1]["true"].t
-        k += 1
-    return EpisodeResult(
-        config, variants, truth, tcps, np.asarray(extra["person_path"], float).reshape(-1, 3),
-        load_map(d / "map.yaml"), events["simulator"], meta.get("timings", {}), meta.get("sim_stats", {}),
-    )
+    except FormatError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else ""
+        raise FormatError(f"result {d} is malformed: {type(exc).__name__}: {msg}") from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -535,6 +570,19 @@ def household_places(household):
     return Places(xy, look)
 
 
+class _Sized:
+    """An iterable with a length, so that a progress bar (tqdm) shows the total and an ETA."""
+
+    def __init__(self, iterable: Iterable, n: int) -> None:
+        self._it, self._n = iterable, int(n)
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __iter__(self):
+        return iter(self._it)
+
+
 def _checkpoint_steps(n_steps: int, k: int) -> list[int]:
     """``k`` evenly spaced step indices ending at the last step."""
     return sorted({int(round(x)) for x in np.linspace(n_steps / k, n_steps, k) - 1})
@@ -629,7 +677,7 @@ def run_variants(
     rng = np.random.default_rng(_derived_seed(config.seed, "metrics"))
     step = None
     wrap = progress or (lambda it: it)
-    for k, step in enumerate(wrap(steps)):
+    for k, step in enumerate(wrap(_Sized(steps, n_steps))):
         t = float(step.t)
         pp = step.person_pose
         person_path.append((t, pp.x, pp.y))
@@ -786,6 +834,19 @@ def ablation_variants(
     return [Variant(e, d, p, tr) for d in detection for p in pose for tr in trajectory for e in estimators]
 
 
+def _household_label(household: str) -> str:
+    """A household's part of a run-folder name: a built-in's name, else the file stem and a hash of its
+    absolute path (two files named ``house.json`` in different folders get different run folders)."""
+    import hashlib
+
+    from .sim.household import builtin_households
+
+    if household in builtin_households():
+        return household
+    path = Path(household).expanduser().resolve()
+    return f"{path.stem}-{hashlib.sha1(str(path).encode()).hexdigest()[:8]}"
+
+
 def make_jobs(
     base: RunConfig,
     variants: Sequence[Variant],
@@ -794,34 +855,88 @@ def make_jobs(
     households: Sequence[str] | None = None,
     out_dir: str | Path | None = None,
 ) -> list[dict]:
-    """Sweep jobs (plain dicts) over scenario × household × seed; each job runs every variant on one episode."""
+    """Sweep jobs (plain dicts) over scenario × household × seed; each job runs every variant on one episode.
+
+    Each job has an ``id`` (unique per scenario, household path and seed: the name of its run folder
+    under ``out_dir`` and of its row file) and a ``hash`` of what it computes (config and variants),
+    by which a resumed sweep recognises a finished job.
+    """
+    from .io import config_hash
+
     jobs = []
     for sc in scenarios or [base.scenario]:
         for hh in households or [base.household]:
             for seed in seeds:
                 cfg = replace(base, scenario=sc, household=hh, seed=int(seed))
-                job = {"config": cfg.to_dict(), "variants": [asdict(v) for v in variants]}
+                job = {"config": cfg.to_dict(), "variants": [asdict(v) for v in variants],
+                       "id": f"{sc}__{_household_label(str(hh))}__seed{int(seed)}"}
+                job["hash"] = config_hash({"config": job["config"], "variants": job["variants"]})
                 if out_dir is not None:
-                    job["out"] = str(Path(out_dir) / f"{sc}__{Path(str(hh)).stem}__seed{int(seed)}")
+                    job["out"] = str(Path(out_dir) / job["id"])
                 jobs.append(job)
+    ids = [j["id"] for j in jobs]
+    if len(set(ids)) != len(ids):
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        raise ValidationError(f"the sweep lists the same job twice: {dup}")
     return jobs
 
 
 def sweep_job(job: dict) -> dict:
     """Run one sweep job: plain data in, plain data out (the summary rows and timings).
 
-    A job that fails returns its error instead of raising, so that one bad
-    job does not lose a whole sweep; :func:`run_sweep` reports it.
+    A job that fails returns its error (type, message and the traceback's last lines) instead of
+    raising, so that one bad job does not lose a whole sweep; :func:`run_sweep` records it as a
+    failed row.  Its run folder (``job["out"]``) replaces any earlier one of the same job.
     """
+    import traceback
+
+    base = {"id": job.get("id"), "hash": job.get("hash"), "config": job.get("config")}
     try:
         config = RunConfig.from_dict(job["config"])
         variants = [Variant(**v) for v in job["variants"]]
         result = run_variants(config, variants)
         if job.get("out"):
-            result.save(job["out"])
-        return {"rows": result.summary(), "timings": result.timings, "error": None}
-    except (ValidationError, FormatError) as exc:
-        return {"rows": [], "timings": {}, "error": f"{type(exc).__name__}: {exc}", "config": job.get("config")}
+            result.save(job["out"], overwrite=True)
+        return {**base, "status": "ok", "rows": result.summary(), "timings": result.timings, "error": None}
+    except Exception as exc:  # noqa: BLE001 - a job's failure is data for the sweep, not the sweep's end
+        tb = traceback.format_exc().strip().splitlines()[-6:]
+        return {**base, "status": "failed", "rows": [], "timings": {}, "error": f"{type(exc).__name__}: {exc}",
+                "traceback": tb}
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`run_sweep`: queued jobs were cancelled; ``rows``/``errors`` hold what finished."""
+
+    def __init__(self, rows: list[dict], errors: list[str], pending: int) -> None:
+        super().__init__(f"sweep interrupted with {pending} job(s) not finished")
+        self.rows, self.errors, self.pending = rows, errors, pending
+
+
+def _row_path(rows_dir: Path, job: dict) -> Path:
+    return rows_dir / f"{job['id']}.json"
+
+
+def finished_job(rows_dir: str | Path, job: dict) -> dict | None:
+    """The saved record of ``job`` under ``rows_dir`` when it finished with the same hash (else None)."""
+    from .io import read_json
+
+    path = _row_path(Path(rows_dir), job)
+    if not path.is_file():
+        return None
+    try:
+        rec = read_json(path, "sweep row")
+    except FormatError:
+        return None
+    if not isinstance(rec, dict) or rec.get("hash") != job.get("hash") or rec.get("status") != "ok":
+        return None
+    if job.get("out"):
+        from .io import read_manifest
+
+        try:
+            read_manifest(job["out"], RESULT_KINDS, check_files=False)
+        except FormatError:
+            return None
+    return rec
 
 
 def run_sweep(
@@ -829,8 +944,18 @@ def run_sweep(
     scheduler: str | None = None,
     max_workers: int | None = None,
     progress: Callable[[Iterable], Iterable] | None = None,
+    rows_dir: str | Path | None = None,
+    force: bool = False,
+    security: Any = None,
 ) -> tuple[list[dict], list[str]]:
     """Run sweep jobs locally (processes), serially (``max_workers=0``) or on a Dask cluster (``scheduler``).
+
+    With ``rows_dir`` each job's record (its rows, or its error) is written to ``rows_dir/<id>.json``
+    the moment it finishes, so nothing finished is lost, and jobs whose record is already there with
+    the same hash (and, for jobs with a run folder, whose folder is complete) are not run again
+    unless ``force``.  Ctrl-C cancels the queued jobs, waits briefly for the running ones and raises
+    :class:`SweepInterrupted` carrying what finished.  ``security`` (a ``distributed.security.Security``)
+    sets up TLS for a ``tls://`` scheduler.
 
     Returns
     -------
@@ -839,26 +964,65 @@ def run_sweep(
     errors : list of str
         One line per failed job.
     """
+    from .io import write_json_atomic
     from .sweep import map_jobs
 
-    results = map_jobs(sweep_job, list(jobs), scheduler=scheduler, max_workers=max_workers, progress=progress)
-    rows = [row for r in results for row in r["rows"]]
-    errors = [f"{r['config']}: {r['error']}" for r in results if r["error"]]
-    return rows, errors
+    jobs = list(jobs)
+    records: list[dict | None] = [None] * len(jobs)
+    if rows_dir is not None:
+        rows_dir = Path(rows_dir)
+        rows_dir.mkdir(parents=True, exist_ok=True)
+        if not force:
+            records = [finished_job(rows_dir, j) for j in jobs]
+    todo = [k for k, r in enumerate(records) if r is None]
+    if len(todo) < len(jobs):
+        logger.info("resuming: %d of %d jobs already finished", len(jobs) - len(todo), len(jobs))
+
+    def on_result(k: int, rec: dict) -> None:
+        records[todo[k]] = rec
+        if rows_dir is not None:
+            write_json_atomic(_row_path(rows_dir, jobs[todo[k]]), rec)
+
+    def collect() -> tuple[list[dict], list[str]]:
+        done = [r for r in records if r is not None]
+        rows = [row for r in done for row in r["rows"]]
+        errors = [f"{r.get('id') or r.get('config')}: {r['error']}" for r in done if r.get("error")]
+        return rows, errors
+
+    def on_error(k: int, exc: BaseException) -> dict:  # the worker itself died (out of memory, killed)
+        job = jobs[todo[k]]
+        return {"id": job.get("id"), "hash": job.get("hash"), "config": job.get("config"), "status": "failed",
+                "rows": [], "timings": {}, "error": f"{type(exc).__name__}: {exc}"}
+
+    try:
+        map_jobs(sweep_job, [jobs[k] for k in todo], scheduler=scheduler, max_workers=max_workers,
+                 progress=progress, on_result=on_result, on_error=on_error, security=security)
+    except KeyboardInterrupt:
+        rows, errors = collect()
+        raise SweepInterrupted(rows, errors, sum(r is None for r in records)) from None
+    return collect()
 
 
 def save_rows(rows: Sequence[dict], directory: str | Path, name: str = "summary") -> list[Path]:
     """Save summary rows as CSV, Parquet and JSON under ``directory``; returns the paths."""
     import pandas as pd
 
+    from .io import write_json_atomic, write_text_atomic
+
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     df = pd.DataFrame(list(rows))
     paths = [d / f"{name}.csv", d / f"{name}.json"]
-    df.to_csv(paths[0], index=False)
-    paths[1].write_text(json.dumps(list(rows), indent=1, default=float))
+    write_text_atomic(paths[0], df.to_csv(index=False))
+    write_json_atomic(paths[1], list(rows))
     try:
-        df.to_parquet(d / f"{name}.parquet", index=False)
+        import io
+
+        buf = io.BytesIO()
+        df.to_parquet(buf, index=False)
+        tmp = d / f".{name}.parquet.tmp"
+        tmp.write_bytes(buf.getvalue())
+        tmp.replace(d / f"{name}.parquet")
         paths.append(d / f"{name}.parquet")
     except ImportError:  # pragma: no cover
         pass
@@ -870,8 +1034,12 @@ def load_rows(directory: str | Path, name: str = "summary"):
     import pandas as pd
 
     d = Path(directory)
-    if (d / f"{name}.parquet").exists():
-        return pd.read_parquet(d / f"{name}.parquet")
-    if (d / f"{name}.csv").exists():
-        return pd.read_csv(d / f"{name}.csv")
+    for suffix, read in (("parquet", pd.read_parquet), ("csv", pd.read_csv)):
+        path = d / f"{name}.{suffix}"
+        if path.exists():
+            try:
+                return read(path)
+            except Exception as exc:  # noqa: BLE001 - pyarrow/pandas raise many types for a corrupt file
+                msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                raise FormatError(f"{path} cannot be read ({type(exc).__name__}: {msg})") from None
     raise FormatError(f"{d} holds no {name}.parquet or {name}.csv (was it written by a tmm_prob sweep?)")

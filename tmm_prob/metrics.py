@@ -21,9 +21,9 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
-from scipy.stats import chi2
 
+# scipy.optimize and scipy.stats cost most of a second to import, so they are
+# imported inside the functions that use them: ``import tmm_prob`` stays light.
 from .belief import BeliefState, ObjectBelief
 from .errors import InputTypeError, ValidationError
 
@@ -79,6 +79,8 @@ def _batched_costs(
     Returns the totals, shape (S,), and the number of unmatched objects.
     """
     import itertools
+
+    from scipy.optimize import linear_sum_assignment
 
     S = pa.shape[0]
     total = np.zeros(S)
@@ -167,6 +169,8 @@ def smcc_per_object(a: BeliefState, b: BeliefState, dims: int = 3, unmatched_cos
 
 def class_assignment(a: BeliefState, b: BeliefState, dims: int = 3) -> dict[str, str]:
     """The SMCC correspondence: for each id in ``a``, the id in ``b`` it is matched to (within its class)."""
+    from scipy.optimize import linear_sum_assignment
+
     _check_beliefs(a, b)
     dims = _check_dims(dims)
     pa, pb = a.positions(), b.positions()
@@ -220,6 +224,8 @@ def gospa(estimate: BeliefState, truth: BeliefState, c: float = 1.0, p: float = 
     A. S. Rahmathullah, Á. F. García-Fernández, L. Svensson, "Generalized
     optimal sub-pattern assignment metric", FUSION 2017.
     """
+    from scipy.optimize import linear_sum_assignment
+
     _check_beliefs(estimate, truth)
     dims = _check_dims(dims)
     if not (np.isfinite(c) and c > 0):
@@ -307,6 +313,8 @@ def _hpd_levels(pairs: list[tuple[ObjectBelief, np.ndarray]], rng: np.random.Gen
         samples = mu[k] + np.einsum("nij,nj->ni", np.linalg.cholesky(cov[k]), rng.standard_normal((n_samples, 3)))
         out[i] = float(np.mean(_log_density(samples, w, mu, cov) >= _log_density(x, w, mu, cov)[0]))
     if single_idx:
+        from scipy.stats import chi2
+
         d = np.array(single_d)
         m2 = np.einsum("ni,ni->n", d, np.linalg.solve(np.array(single_cov), d[..., None])[..., 0])
         for i, v in zip(single_idx, chi2.cdf(m2, df=3)):

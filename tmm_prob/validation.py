@@ -27,11 +27,37 @@ __all__ = [
 ]
 
 
-def _describe(value: Any, limit: int = 60) -> str:
-    text = repr(value)
+def describe(value: Any, limit: int = 60) -> str:
+    """A short one-line ``repr`` of an untrusted value for an error message; never raises (a 5000-digit
+    int or a very deep list cannot be printed)."""
+    try:
+        text = " ".join(repr(value).split())
+    except (ValueError, RecursionError):
+        text = f"<a {type(value).__name__} too large to print>"
     if isinstance(value, np.ndarray):
         text = f"array with shape {value.shape} and values {np.array2string(value, threshold=6)}"
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def file_number(value: Any, what: str, lo: float | None = None, hi: float | None = None) -> float:
+    """A number read from a file (JSON / YAML) as a finite float, optionally within ``[lo, hi]``.
+
+    Refused with a one-line :class:`~tmm_prob.errors.FormatError` that starts with ``what`` (the file
+    and the field): a bool or a string, an integer too large for a float, NaN or infinity, out of range.
+    """
+    from .errors import FormatError
+
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise FormatError(f"{what} must be a number, got {describe(value)}")
+    try:
+        x = float(value)
+    except OverflowError:
+        raise FormatError(f"{what} must be a finite number, got an integer too large for a float") from None
+    if not math.isfinite(x):
+        raise FormatError(f"{what} must be a finite number, got {x!r}")
+    if (lo is not None and x < lo) or (hi is not None and x > hi):
+        raise FormatError(f"{what} must be in [{lo}, {hi}], got {x!r}")
+    return x
 
 
 def check_array(
@@ -60,14 +86,14 @@ def check_array(
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise InputTypeError(f"{name} must be a numeric array, got {_describe(value)}") from exc
+        raise InputTypeError(f"{name} must be a numeric array, got {describe(value)}") from exc
     if shape is not None:
         ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
         if not ok:
             want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
             raise ValidationError(f"{name} must have shape {want}, got shape {arr.shape}")
     if finite and not np.all(np.isfinite(arr)):
-        raise ValidationError(f"{name} must be finite, got {_describe(arr)}")
+        raise ValidationError(f"{name} must be finite, got {describe(arr)}")
     return arr
 
 
@@ -98,12 +124,17 @@ def _sym_pd_3x3(a: list) -> bool | None:
     m3 = a00 * (a11 * a22 - a12 * a12) - a01 * (a01 * a22 - a12 * a02) + a02 * (a01 * a12 - a11 * a02)
     if a00 <= 0.0 or m2 <= 0.0 or m3 <= 0.0:
         return False
-    return True if m3 > 3e-11 * scale**3 else None
+    return True if m3 > 3e-11 * (scale * scale * scale) else None  # products overflow to inf, ** would raise
 
 
 def is_valid_covariance(cov: np.ndarray, tol: float = 1e-12) -> bool:
-    """True when ``cov`` is a finite, symmetric, positive-definite square matrix (condition number < 1/tol)."""
-    cov = np.asarray(cov, dtype=float)
+    """True when ``cov`` is a finite, symmetric, positive-definite square matrix (condition number < 1/tol).
+
+    Anything that is not a numeric array (a string, an object, a ragged list) is simply not valid."""
+    try:
+        cov = np.asarray(cov, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return False
     if cov.shape == (3, 3) and tol == 1e-12:
         a = cov.tolist()
         if not all(math.isfinite(x) for row in a for x in row):
@@ -163,7 +194,7 @@ def check_positive(value: Any, name: str, allow_zero: bool = False) -> float:
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:
-        raise InputTypeError(f"{name} must be a number, got {_describe(value)}") from exc
+        raise InputTypeError(f"{name} must be a number, got {describe(value)}") from exc
     if not np.isfinite(x) or x < 0.0 or (x == 0.0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"
         raise ValidationError(f"{name} must be finite and {bound}, got {value!r}")
@@ -183,7 +214,7 @@ def check_probability(value: Any, name: str) -> float:
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:
-        raise InputTypeError(f"{name} must be a number, got {_describe(value)}") from exc
+        raise InputTypeError(f"{name} must be a number, got {describe(value)}") from exc
     if not 0.0 <= x <= 1.0:
         raise ValidationError(f"{name} must be in [0, 1], got {value!r}")
     return x

@@ -10,6 +10,7 @@ import pytest
 
 from tmm_prob.assist.ollama import OllamaParams, OllamaReasoner
 from tmm_prob.assist.reasoners import ReasonerError
+from tmm_prob.errors import ValidationError
 
 
 class FakeOllama:
@@ -132,3 +133,101 @@ def test_connection_refused_is_a_clear_error(activity_map):
     with pytest.raises(ReasonerError, match="connection refused.*ollama serve"):
         r.select("reading a book", ["book"])
     assert time.monotonic() - t0 < 2.0
+
+
+class _ScriptedServer:
+    """A local HTTP server whose POST handler is ``script(handler)``: it writes the reply itself."""
+
+    def __init__(self, script):
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args):
+                pass
+
+            def do_POST(self):
+                self.rfile.read(int(self.headers.get("Content-Length", 0)))
+                try:
+                    script(self)
+                except (BrokenPipeError, ConnectionResetError):
+                    pass  # the client gave up, as it should
+
+        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.server.daemon_threads = True
+        self.url = f"http://127.0.0.1:{self.server.server_address[1]}"
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    def close(self):
+        self.server.shutdown()
+        self.server.server_close()
+
+
+@pytest.fixture
+def scripted():
+    servers = []
+
+    def start(script):
+        servers.append(_ScriptedServer(script))
+        return servers[-1]
+
+    yield start
+    for s in servers:
+        s.close()
+
+
+def _trickle_body(h):
+    body = json.dumps({"model": "m", "response": "yes " * 100, "done": True}).encode()
+    h.send_response(200)
+    h.send_header("Content-Type", "application/json")
+    h.send_header("Content-Length", str(len(body)))
+    h.end_headers()
+    h.wfile.flush()
+    for b in body:  # one byte every 0.2 s: each read is quick, the whole reply takes 80 s
+        h.wfile.write(bytes([b]))
+        h.wfile.flush()
+        time.sleep(0.2)
+
+
+def _trickle_headers(h):
+    for b in b"HTTP/1.0 200 OK\r\nX-Slow: " + b"a" * 400:
+        h.wfile.write(bytes([b]))
+        h.wfile.flush()
+        time.sleep(0.2)
+
+
+@pytest.mark.parametrize("script", [_trickle_body, _trickle_headers], ids=["body", "headers"])
+def test_timeout_is_a_total_deadline_not_a_per_read_timeout(scripted, activity_map, script):
+    server = scripted(script)
+    r = OllamaReasoner(OllamaParams(style="single_binary", url=server.url, timeout_s=1.0), activity_map)
+    t0 = time.monotonic()
+    with pytest.raises(ReasonerError, match=r"did not answer within 1 s \(timeout_s, the total deadline"):
+        r.select("reading a book", ["book"])
+    assert time.monotonic() - t0 < 2.0
+
+
+def _big_reply(with_length):
+    def script(h):
+        body = json.dumps({"model": "m", "response": "x" * 5000, "done": True}).encode()
+        h.send_response(200)
+        h.send_header("Content-Type", "application/json")
+        if with_length:
+            h.send_header("Content-Length", str(len(body)))
+        h.end_headers()  # without Content-Length, HTTP/1.0: the body runs until the server closes
+        h.wfile.write(body)
+
+    return script
+
+
+@pytest.mark.parametrize("with_length", [True, False], ids=["content-length", "close-delimited"])
+def test_reply_over_max_response_bytes_is_an_error(scripted, activity_map, with_length):
+    server = scripted(_big_reply(with_length))
+    r = OllamaReasoner(OllamaParams(style="single_binary", url=server.url, timeout_s=5.0, max_response_bytes=1000),
+                       activity_map)
+    with pytest.raises(ReasonerError, match=r"over max_response_bytes=1000"):
+        r.select("reading a book", ["book"])
+    ok = OllamaReasoner(OllamaParams(style="single_binary", url=server.url, timeout_s=5.0), activity_map)
+    assert ok.select("reading a book", ["book"]).details["parse_failures"] == 1  # "xxx…" is no yes/no, but is read
+
+
+@pytest.mark.parametrize("value", [0, -1, 1.5, True, "4096"])
+def test_max_response_bytes_is_validated(value):
+    with pytest.raises(ValidationError, match="max_response_bytes must be a positive integer"):
+        OllamaParams(max_response_bytes=value)

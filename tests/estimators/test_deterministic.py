@@ -3,11 +3,13 @@
 import numpy as np
 import pytest
 
-from tmm_prob.errors import NotInitializedError, InputTypeError
-from tmm_prob.estimators import DeterministicEstimator, Estimator
-from tmm_prob.observation import Observation
+from tmm_prob.errors import InputTypeError, NotInitializedError
+from tmm_prob.estimators import DeterministicEstimator, Estimator, FactorGraphEstimator, FactorGraphParams
+from tmm_prob.estimators.synthetic import look_at
+from tmm_prob.observation import Observation, SensorView
 
 from ..conftest import make_belief
+from .test_factor_graph_stateful import BAD_KINDS, CENTRE, CLASSES, EDGE_INPUTS, POSITIONS, VIEWPOINTS
 
 
 def obs(cls, xyz):
@@ -107,3 +109,66 @@ def test_floor_plane_assignment():
     # in 3-D this detection is nearer mug_1 (z = 2); on the floor plane nearer mug_0
     est.update([obs("mug", [0.1, 0, 1.9])], t=0)
     np.testing.assert_allclose(est.belief()["mug_0"].mean, [0.1, 0, 1.9])
+
+
+# ---------------------------------------------------------------- bad input, as the factor graph screens it
+def _bad_inputs():
+    """The bad observations of the factor graph's tests, by name (located at the first object's place)."""
+    T, x = look_at(VIEWPOINTS[0], CENTRE), POSITIONS[0].copy()
+    cases = {name: make(T, x.copy(), np.nan) for name, make in BAD_KINDS.items()}
+    cases.update({name: o for name, (o, _) in EDGE_INPUTS.items()})
+    return cases
+
+
+#: The defects Algorithm 1 can see: it reads an observation's type, class and location, nothing else.
+SHARED_DEFECTS = {
+    "non-finite mean", "mean of shape (2,)", "mean of shape (4,)", "mean too large for a float", "unknown class",
+    "class None", "class a list", "class an array", "not an Observation (None)", "not an Observation (str)",
+    "not an Observation (dict)",
+}
+
+
+def _skip_keys(stats):
+    return {k: v for k, v in stats.items() if k.startswith("skipped")}
+
+
+@pytest.mark.parametrize("name", sorted(_bad_inputs()))
+def test_bad_observations_are_skipped_under_the_factor_graphs_counters(name):
+    """A defect in a field both estimators read is skipped and counted under the same key by both; a defect in a
+    field only the factor graph reads (covariances, camera-frame measurement, pixel count) is no reason for
+    Algorithm 1 to skip the observation, and it uses it."""
+    bad = _bad_inputs()[name]
+    fg = FactorGraphEstimator(FactorGraphParams(detection_area50_px=0.0))
+    fg.initialize(make_belief(CLASSES, positions=POSITIONS, covs=0.05))
+    det = DeterministicEstimator()
+    det.initialize(make_belief(CLASSES, positions=POSITIONS))
+    assert fg.update([bad], 1.0).assignments == [(None, "skipped")]
+    fg_keys = _skip_keys(fg.stats)
+    assert sum(fg_keys.values()) == 1
+    r = det.update([bad], 1.0)  # never raises
+    if name in SHARED_DEFECTS:
+        assert r.assignments == [(None, "skipped")]
+        assert _skip_keys(det.stats) == fg_keys and det.stats.skipped() == 1
+    else:
+        assert r.assignments[0][1] == "match" and det.stats.skipped() == 0
+
+
+def test_a_sensor_view_of_any_kind_is_ignored():
+    est = make_estimator()
+    for sensor in (SensorView(None, "identity", None, "flat", "far"), "not a sensor view"):
+        r = est.update([obs("mug", [0.1, 0, 0])], t=1.0, sensor=sensor)
+        assert r.assignments == [("mug_0", "match")]
+    assert est.stats.skipped() == 0
+
+
+@pytest.mark.parametrize("t", [float("nan"), float("inf"), "soon", None])
+def test_a_bad_time_skips_the_frame_in_both_estimators(t):
+    """A frame with a non-finite or non-numeric ``t`` is skipped and counted the same way by both."""
+    for est in (make_estimator(), FactorGraphEstimator()):
+        if isinstance(est, FactorGraphEstimator):
+            est.initialize(make_belief(["mug", "mug", "plate"], rng=np.random.default_rng(1)))
+        before = est.belief().to_dict()
+        r = est.update([obs("mug", [1.0, 1.0, 0.8])], t)
+        assert r.assignments == [(None, "skipped")]
+        assert est.stats["skipped_bad_time"] == 1 and est.stats["frames"] == 0
+        assert est.belief().to_dict() == before

@@ -226,17 +226,27 @@ def _bad_observations():
     good_T = np.eye(4)
     bad_T = np.eye(4)
     bad_T[:3, :3] *= 2.0
-    nan_cam = camera_obs("mug", [0.0, 0.0, 2.0])
-    nan_cam.point_cam = np.array([np.nan, 0.0, 2.0])
+
+    def broken(**fields):
+        obs = camera_obs("mug", [0.0, 0.0, 2.0])
+        for name, value in fields.items():
+            setattr(obs, name, value)
+        return obs
+
     return {
-        "skipped_nan": [world_obs("mug", [np.nan, 0, 2]), nan_cam],
+        "skipped_nan": [world_obs("mug", [np.nan, 0, 2]), broken(point_cam=np.array([np.nan, 0.0, 2.0])),
+                        broken(point_cam="x")],
         "skipped_bad_range": [camera_obs("mug", [0.0, 0.0, 0.0]), camera_obs("mug", [0.0, 0.1, -2.0])],
-        "skipped_unknown_class": [world_obs("giraffe", [0, 0, 2])],
+        "skipped_unknown_class": [world_obs("giraffe", [0, 0, 2]), world_obs(["mug"], [0, 0, 2])],
         "skipped_bad_cov": [Observation("mug", np.array([0.0, 0.0, 2.0]), np.diag([1e-4, -1e-4, 1e-4])),
                             Observation("mug", np.array([0.0, 0.0, 2.0]), np.array([[1e-4, 1, 0], [0, 1e-4, 0],
-                                                                                     [0, 0, 1e-4]]))],
+                                                                                     [0, 0, 1e-4]])),
+                            Observation("mug", np.array([0.0, 0.0, 2.0]), np.eye(2) * 1e-4),
+                            Observation("mug", np.array([0.0, 0.0, 2.0]), "1e-4 I"),
+                            broken(cov_cam="x")],
         "skipped_bad_pose": [camera_obs("mug", [0.0, 0.0, 2.0], T=bad_T)],
         "skipped_bad_pose_cov": [camera_obs("mug", [0.0, 0.0, 2.0], T=good_T, pose_cov=-np.eye(6))],
+        "skipped_bad_n_points": [broken(n_points=float("inf")), broken(n_points=-1)],
         "skipped_not_observation": ["not an observation"],
     }
 
@@ -269,6 +279,34 @@ def test_bad_time_skips_the_frame_and_bad_sensor_disables_negative_information()
     for k in range(10):
         est.update([], float(k), bad)
     assert est.stats["skipped_bad_sensor"] == 10 and est.belief()["mug_0"].status == "tracked"
+
+
+@pytest.mark.parametrize("field, value", [("camera", None), ("T_world_cam", "identity"), ("max_range_m", "far"),
+                                          ("max_range_m", None), ("depth", "flat")])
+def test_unusable_sensor_view_is_ignored_and_counted_and_the_detections_still_used(field, value):
+    cam, depth = _front_camera()
+    bad = SensorView(cam, np.eye(4), None, depth, 6.0)
+    setattr(bad, field, value)
+    est = small_estimator()
+    for k in range(10):  # mug_0 in view and never detected: a usable view would make it missing
+        r = est.update([world_obs("plate", [5.0, 5.0, 1.0])], float(k), bad)
+        assert r.assignments == [("plate_0", "match")]
+    assert est.stats["skipped_bad_sensor"] == 10 and est.stats["missed_detections"] == 0
+    assert est.belief()["mug_0"].status == "tracked"
+
+
+def test_a_detection_with_infinite_n_points_leaves_negative_information_on():
+    """The learned image area is a running mean of log(n_points z²): one infinite term would make it NaN for good,
+    and an object with a NaN expected area never gets negative information again."""
+    cam, depth = _front_camera()
+    sv = SensorView(cam, np.eye(4), None, depth, 6.0)
+    est = small_estimator()
+    bad, good = camera_obs("mug", [0.0, 0.0, 2.0]), camera_obs("mug", [0.0, 0.0, 2.0])
+    bad.n_points, good.n_points = float("inf"), 400
+    assert est.update([bad], 0.0, sv).assignments == [(None, "skipped")]
+    assert est.update([good], 1.0, sv).assignments == [("mug_0", "match")]
+    became = [oid for k in range(2, 12) for oid in est.update([], float(k), sv).missing]
+    assert became == ["mug_0"] and est.stats["skipped_bad_n_points"] == 1
 
 
 # ---------------------------------------------------------------- streams

@@ -311,6 +311,32 @@ def test_ground_truth_poses_get_no_head_spread(flat):
     np.testing.assert_allclose(inf._view_sigma(astar_like), np.hypot(0.05, 0.5))
 
 
+def test_the_look_around_widens_what_a_stare_takes_in_but_not_given_poses(flat):
+    """``scan_sigma_rad``: a fast second process on each hypothesis' offset.  Over a 4 s stare the
+    mug beyond the edge of the view gets a higher p_seen than with the slow offset alone; the
+    offsets of ``ground_truth`` poses (the eyes' own) are unchanged, and 0 is the old model exactly."""
+    ps = {}
+    for scan in (0.0, 0.4):
+        params = dataclasses.replace(PARAMS, head_sigma_rad=0.1, scan_sigma_rad=scan, scan_tau_s=0.5)
+        robot, tidy, stare = _stare(params)
+        inf = HumanBeliefInference(robot, flat, params)
+        inf.initialize(tidy)
+        for s in stare:
+            inf.on_sighting(s)
+        ps[scan] = inf.p_seen()["mug_0"]
+    assert ps[0.4] > ps[0.0] + 0.2
+    traj = trajectory_from_poses([0.1, 0.2, 0.3], [[1.0, 2.0, 1.6]] * 3, [0.0] * 3, heading_sigma_rad=0.05)
+    a = HumanBeliefInference(_robot(), flat, dataclasses.replace(PARAMS, scan_sigma_rad=0.0))
+    b = HumanBeliefInference(_robot(), flat, dataclasses.replace(PARAMS, scan_sigma_rad=0.5))
+    for inf in (a, b):
+        inf.initialize(_beliefs()[0])
+    np.testing.assert_array_equal(a._offsets(traj), b._offsets(traj))
+    with pytest.raises(ValidationError, match="scan_tau_s"):
+        HumanInferenceParams(scan_tau_s=0.0)
+    with pytest.raises(ValidationError, match="scan_sigma_rad"):
+        HumanInferenceParams(scan_sigma_rad=-0.1)
+
+
 def test_without_view_uncertainty_the_hypotheses_are_the_deterministic_cone(flat):
     """With no heading or head uncertainty every gaze hypothesis is the baseline's cone: p_seen is its binary view."""
     params = dataclasses.replace(PARAMS, trajectory_mode="none", head_sigma_rad=0.0)

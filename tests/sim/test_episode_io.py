@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tmm_prob.errors import FormatError
+from tmm_prob.io import seal_directory
 from tmm_prob.sim import EPISODE_FORMAT_VERSION, load_episode, save_episode
 
 
@@ -58,22 +59,27 @@ def test_bad_directories(short_episode, tmp_path):
         load_episode(tmp_path / "nothing")
     empty = tmp_path / "empty"
     empty.mkdir()
-    with pytest.raises(FormatError, match="not an episode directory: episode.json is missing"):
+    with pytest.raises(FormatError, match="not a complete tmm_prob episode folder: no MANIFEST.json"):
         load_episode(empty)
     out = save_episode(short_episode, tmp_path / "ep")
     header = json.loads((out / "episode.json").read_text())
-    header["format_version"] = EPISODE_FORMAT_VERSION + 1
+    header["format_version"] = EPISODE_FORMAT_VERSION + 10
     (out / "episode.json").write_text(json.dumps(header))
-    with pytest.raises(FormatError, match=f"format_version {EPISODE_FORMAT_VERSION + 1} is not supported") as err:
+    with pytest.raises(FormatError, match="episode.json changed after the folder was written"):
+        load_episode(out)  # edited after writing: a mixed folder
+    seal_directory(out, "episode")  # declared complete as it is: the content is checked
+    with pytest.raises(FormatError, match=f"format_version {EPISODE_FORMAT_VERSION + 10} is not supported") as err:
         load_episode(out)
     assert "\n" not in str(err.value)
     (out / "episode.json").write_text("{ truncated")
-    with pytest.raises(FormatError, match="cannot read the episode header") as err:
+    seal_directory(out, "episode")
+    with pytest.raises(FormatError, match="episode header .* is not valid JSON") as err:
         load_episode(out)
     assert "\n" not in str(err.value)
     out2 = save_episode(short_episode, tmp_path / "ep2")
     body = json.loads((out2 / "steps.json").read_text())
     del body["steps"][0]["robot_pose"]
     (out2 / "steps.json").write_text(json.dumps(body))
+    seal_directory(out2, "episode")
     with pytest.raises(FormatError, match="malformed: KeyError"):
         load_episode(out2)

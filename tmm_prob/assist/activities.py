@@ -10,6 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import FormatError
+from ..io.files import read_json
+from ..validation import describe
 
 __all__ = ["ActivityMap", "load_activity_map", "display_name"]
 
@@ -47,40 +49,64 @@ class ActivityMap:
             raise KeyError(f"no activity {activity!r} in the activity map; known: {sorted(self.activities)}") from None
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], where: str = "activity map") -> ActivityMap:
-        """Build from the JSON layout of ``activities.json``; a bad field raises FormatError naming it."""
+    def from_dict(cls, d: Any, where: str = "activity map") -> ActivityMap:
+        """Build from the JSON layout of ``activities.json``; a bad field raises FormatError naming it.
+
+        ``object_classes`` must be a list of distinct non-empty strings, ``activities`` an object mapping
+        each activity to a list of those classes, ``display_names`` (optional) an object of strings and
+        ``paper_reference`` (optional) an object.
+        """
+        if not isinstance(d, Mapping):
+            raise FormatError(f"{where} must be a JSON object, got {type(d).__name__}")
         for key in ("object_classes", "activities"):
             if key not in d:
                 raise FormatError(f"{where} is missing the field {key!r}")
-        classes = tuple(d["object_classes"])
-        if not all(isinstance(c, str) and c for c in classes):
-            raise FormatError(f"{where}: field 'object_classes' must be a list of non-empty strings")
+        raw_classes = d["object_classes"]
+        if not isinstance(raw_classes, list) or not all(isinstance(c, str) and c for c in raw_classes):
+            raise FormatError(f"{where}: field 'object_classes' must be a list of non-empty strings, "
+                              f"got {describe(raw_classes)}")
+        classes = tuple(raw_classes)
+        if len(set(classes)) != len(classes):
+            dup = sorted({c for c in classes if classes.count(c) > 1})
+            raise FormatError(f"{where}: field 'object_classes' lists classes twice: {describe(dup, 200)}")
         acts = d["activities"]
         if not isinstance(acts, Mapping):
             raise FormatError(f"{where}: field 'activities' must be an object, got {type(acts).__name__}")
         known = set(classes)
         activities: dict[str, frozenset[str]] = {}
         for a, rel in acts.items():
+            if not isinstance(rel, list) or not all(isinstance(c, str) for c in rel):
+                raise FormatError(f"{where}: field 'activities.{a}' must be a list of class names, "
+                                  f"got {describe(rel)}")
             unknown = sorted(set(rel) - known)
             if unknown:
-                raise FormatError(f"{where}: activity {a!r} lists classes not in 'object_classes': {unknown}")
+                raise FormatError(f"{where}: activity {a!r} lists classes not in 'object_classes': "
+                                  f"{describe(unknown, 200)}")
             activities[str(a)] = frozenset(rel)
-        names = dict(d.get("display_names", {}))
-        return cls(classes, names, activities, dict(d.get("paper_reference", {})))
+        names = d.get("display_names", {})
+        if not isinstance(names, Mapping) or not all(isinstance(v, str) for v in names.values()):
+            raise FormatError(f"{where}: field 'display_names' must be an object of strings, got {describe(names)}")
+        reference = d.get("paper_reference", {})
+        if not isinstance(reference, Mapping):
+            raise FormatError(f"{where}: field 'paper_reference' must be an object, got {type(reference).__name__}")
+        return cls(classes, dict(names), activities, dict(reference))
 
 
 def load_activity_map(path: str | Path | None = None) -> ActivityMap:
-    """Load the activity map: ``path``, or the copy shipped with the package."""
+    """Load the activity map: ``path``, or the copy shipped with the package.
+
+    Raises
+    ------
+    FormatError
+        The file is missing, a folder, not UTF-8 text, not JSON (or nested too deeply), or a field is
+        missing or malformed (a one-line message naming the file and the field).
+    """
     if path is None:
-        text = resources.files("tmm_prob").joinpath("data/activities.json").read_text()
         where = "tmm_prob/data/activities.json"
+        data = json.loads(resources.files("tmm_prob").joinpath("data/activities.json").read_text())
     else:
-        text = Path(path).read_text()
-        where = str(path)
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{where} is not valid JSON: {exc}") from exc
+        where = f"activity map {path}"
+        data = read_json(path, "activity map")
     return ActivityMap.from_dict(data, where=where)
 
 

@@ -3,8 +3,8 @@
 Each sub-command lives in its own module of this package and provides
 ``register(subparsers)``, which adds its parser and sets ``func`` to the
 function that runs it.  Known errors (:class:`~tmm_prob.errors.TmmProbError`,
-bad arguments) end in a one-line message and exit code 1 (2 for usage);
-anything else is a bug and keeps its traceback.
+bad arguments, a file that cannot be read or written) end in a one-line message and exit code 1
+(2 for usage, 130 for Ctrl-C); anything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Probabilistic inference of a person's world belief from a following robot.",
     )
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
+    parser.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
+                        help="progress bars: auto = only on a terminal (default), always (e.g. into a log), never")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMAND_MODULES:
@@ -41,6 +43,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tmm-prob`` console script; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    from . import common
+
+    common.PROGRESS = args.progress
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     try:
@@ -48,8 +53,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TmmProbError as exc:
         print(f"tmm-prob {args.command}: error: {exc}", file=sys.stderr)
         return 1
-    except FileNotFoundError as exc:
-        print(f"tmm-prob {args.command}: error: {exc.strerror}: {exc.filename}", file=sys.stderr)
+    except OSError as exc:  # a file or folder that cannot be read or written: one line, no traceback
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"tmm-prob {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"tmm-prob {args.command}: interrupted", file=sys.stderr)

@@ -10,10 +10,18 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..experiments import ABLATION_DETECTION, ABLATION_POSE, TRAJECTORY_MODES, ablation_variants, make_jobs
-from ..experiments import save_rows
+from ..experiments import (
+    ABLATION_DETECTION,
+    ABLATION_POSE,
+    TRAJECTORY_MODES,
+    SweepInterrupted,
+    ablation_variants,
+    make_jobs,
+    save_rows,
+)
+from ..io import write_text_atomic
 from ..report import ablation_table, markdown_table
-from .common import add_episode_args, config_from_args, parse_seeds, run_jobs
+from .common import add_episode_args, check_sweep_out, config_from_args, parse_seeds, run_jobs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,20 +33,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trajectory", nargs="+", default=list(TRAJECTORY_MODES), choices=TRAJECTORY_MODES)
     p.add_argument("--workers", type=int, default=None, help="local processes (default: CPUs; 0 = in-process)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="run on a Dask cluster")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder for summary.csv/.parquet/.json and table.md")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="folder for summary.csv/.parquet/.json, table.md and rows/ (one record per seed; a re-run resumes)")
+    p.add_argument("--force", action="store_true", help="rerun seeds that an earlier run into --out finished")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     base = config_from_args(args, seed=0)
     variants = ablation_variants(args.detection, args.pose, args.trajectory)
-    jobs = make_jobs(base, variants, args.seeds)
-    rows, errors = run_jobs(jobs, args, "ablation")
+    check_sweep_out(args.out)
     out = Path(args.out)
+    jobs = make_jobs(base, variants, args.seeds)
+    try:
+        rows, errors = run_jobs(jobs, args, "ablation", rows_dir=out / "rows")
+    except SweepInterrupted as stop:
+        save_rows(stop.rows, out)
+        print(f"interrupted: {stop.pending} of {len(jobs)} seeds not finished; partial summary in {out}; "
+              "run the same command again to resume")
+        return 130
     save_rows(rows, out)
     heads, cells = ablation_table(rows)
     text = markdown_table(heads, cells)
-    (out / "table.md").write_text(text + "\n")
+    write_text_atomic(out / "table.md", text + "\n")
     print(text)
     for e in errors:
         print(f"failed: {e}")

@@ -1,4 +1,9 @@
-"""``tmm-prob assist`` (what to tell the person for an activity) and ``tmm-prob assist-eval`` (Table II)."""
+"""``tmm-prob assist`` (what to tell the person for an activity) and ``tmm-prob assist-eval`` (Table II).
+
+Both read RUN folders: the result or report folders that ``tmm-prob run``, ``compare`` or ``demo`` write, with
+the estimated beliefs under ``beliefs/``.  A simulated episode (``tmm-prob simulate``) holds no estimated
+beliefs; ``tmm-prob run --episode EPISODE --out RUN`` turns it into a RUN folder.
+"""
 
 from __future__ import annotations
 
@@ -38,13 +43,16 @@ def _add_unaware_args(p: argparse.ArgumentParser) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("assist", help="what the person is unaware of that matters for an activity",
-                       description="Print the unaware objects that matter for ACTIVITY, with scores.")
-    p.add_argument("episode", nargs="?", help="an episode run directory (with beliefs/*.json)")
+    p = sub.add_parser("assist", help="what the person is unaware of that matters for an activity (reads a RUN folder)",
+                       description="Print the unaware objects that matter for ACTIVITY, with scores, from the beliefs "
+                                   "of RUN (a folder written by `tmm-prob run`, `compare` or `demo`).")
+    p.add_argument("run", nargs="?", metavar="RUN",
+                   help="a RUN folder written by `tmm-prob run/compare/demo` (with beliefs/*.json); not a simulated "
+                        "episode (run `tmm-prob run --episode EPISODE --out RUN` on one first)")
     p.add_argument("--activity", required=True, help='e.g. "washing the dishes"')
     p.add_argument("--checkpoint", type=int, help="use checkpoint K instead of the final beliefs")
-    p.add_argument("--robot-belief", metavar="FILE", help="β_robot JSON (instead of EPISODE)")
-    p.add_argument("--human-belief", metavar="FILE", help="β̂_human JSON (instead of EPISODE)")
+    p.add_argument("--robot-belief", metavar="FILE", help="β_robot JSON (instead of RUN)")
+    p.add_argument("--human-belief", metavar="FILE", help="β̂_human JSON (instead of RUN)")
     p.add_argument("--all", action="store_true", help="also list the unaware objects not chosen")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     _add_reasoner_args(p, many=False)
@@ -52,11 +60,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_assist)
 
     e = sub.add_parser("assist-eval", help="precision/recall/F1 of the relevance reasoners (Table II)",
-                       description="Evaluate relevance reasoners on episode checkpoints or seeded synthetic "
-                                   "queries; thresholds chosen by leave-one-activity-out cross-validation.")
-    e.add_argument("--episodes", nargs="*", default=[], metavar="RUN", help="episode run directories")
+                       description="Evaluate relevance reasoners on the belief checkpoints of RUN folders or on "
+                                   "seeded synthetic queries; thresholds chosen by leave-one-activity-out "
+                                   "cross-validation.")
+    e.add_argument("--runs", "--episodes", dest="runs", nargs="*", default=[], metavar="RUN",
+                   help="RUN folders written by `tmm-prob run/compare/demo` (--episodes is an older name)")
     e.add_argument("--synthetic-episodes", type=int, default=4,
-                   help="without --episodes: number of seeded synthetic episodes (default 4)")
+                   help="without --runs: number of seeded synthetic episodes (default 4)")
     e.add_argument("--checkpoints", type=int, default=6, help="synthetic checkpoints per episode (default 6)")
     e.add_argument("--no-cv", action="store_true", help="use each reasoner's fixed threshold (not honest tuning)")
     e.add_argument("--per-activity", action="store_true", help="print the per-activity breakdown")
@@ -64,6 +74,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_reasoner_args(e, many=True)
     _add_unaware_args(e)
     e.set_defaults(func=run_eval)
+
+
+def _refuse_episode(path: str) -> None:
+    """A simulated episode given where a RUN folder belongs: a one-line error pointing at ``run --episode``."""
+    from ..io import MANIFEST_NAME, read_json
+
+    d = Path(path)
+    kind = None
+    if (d / MANIFEST_NAME).is_file():
+        manifest = read_json(d / MANIFEST_NAME, "manifest")
+        kind = manifest.get("kind") if isinstance(manifest, dict) else None
+    if kind == "episode" or (kind is None and (d / "episode.json").is_file() and (d / "steps.json").is_file()):
+        raise ValidationError(f"{path} is a simulated episode, not a RUN folder (no estimated beliefs); run "
+                              f"`tmm-prob run --episode {path} --out RUN` first, then `tmm-prob assist RUN`")
 
 
 def _unaware_params(args):
@@ -86,19 +110,21 @@ def run_assist(args: argparse.Namespace) -> int:
     from ..belief import load_belief
 
     if args.robot_belief or args.human_belief:
-        if not (args.robot_belief and args.human_belief) or args.episode:
-            raise ValidationError("give either EPISODE or both --robot-belief and --human-belief")
+        if not (args.robot_belief and args.human_belief) or args.run:
+            raise ValidationError("give either RUN or both --robot-belief and --human-belief")
         robot, human = load_belief(args.robot_belief), load_belief(args.human_belief)
-    elif args.episode is None:
-        raise ValidationError("give EPISODE or both --robot-belief and --human-belief")
-    elif args.checkpoint is not None:
-        pairs = {k: (r, h) for k, r, h in load_checkpoint_pairs(args.episode)}
-        if args.checkpoint not in pairs:
-            raise ValidationError(f"--checkpoint: no checkpoint {args.checkpoint} in {beliefs_dir(args.episode)}; "
-                                  f"have {sorted(pairs)}")
-        robot, human = pairs[args.checkpoint]
+    elif args.run is None:
+        raise ValidationError("give RUN or both --robot-belief and --human-belief")
     else:
-        robot, human = load_final_pair(args.episode)
+        _refuse_episode(args.run)
+        if args.checkpoint is None:
+            robot, human = load_final_pair(args.run)
+        else:
+            pairs = {k: (r, h) for k, r, h in load_checkpoint_pairs(args.run)}
+            if args.checkpoint not in pairs:
+                raise ValidationError(f"--checkpoint: no checkpoint {args.checkpoint} in {beliefs_dir(args.run)}; "
+                                      f"have {sorted(pairs)}")
+            robot, human = pairs[args.checkpoint]
     advice = advise(robot, human, args.activity, _reasoner(args.reasoner, args, args.threshold),
                     _unaware_params(args))
     if args.json:
@@ -125,15 +151,23 @@ def run_eval(args: argparse.Namespace) -> int:
     from ..assist.evaluation import SyntheticParams, evaluate, queries_from_checkpoints, synthetic_queries
     from ..assist.report import comparison_table, per_activity_table
 
+    if args.out:  # before the work
+        from ..io import check_output_dir
+
+        target = Path(args.out)
+        if target.is_dir():
+            raise ValidationError(f"--out {args.out!r} is a folder; give a file name")
+        check_output_dir(target.parent / f".{target.name}.check", field="--out")
     amap = load_activity_map()
     stats: Counter = Counter()
     unaware = _unaware_params(args)
-    if args.episodes:
+    if args.runs:
         queries = []
-        for run in args.episodes:
+        for run in args.runs:
+            _refuse_episode(run)
             pairs = [(r, h) for _, r, h in load_checkpoint_pairs(run)]
             queries += queries_from_checkpoints(pairs, list(amap.activities), unaware, source=f"{run}/", stats=stats)
-        source = {"episodes": list(args.episodes)}
+        source = {"runs": list(args.runs)}
     else:
         sp = SyntheticParams(n_episodes=args.synthetic_episodes, n_checkpoints=args.checkpoints)
         queries = synthetic_queries(amap, sp, seed=args.seed, unaware=unaware, stats=stats)
@@ -150,5 +184,8 @@ def run_eval(args: argparse.Namespace) -> int:
     if args.out:
         payload = {"source": source, "unaware": vars(unaware), "n_queries": len(queries), "stats": dict(stats),
                    "results": [r.to_dict() for r in results]}
-        Path(args.out).write_text(json.dumps(payload, indent=1))
+        from ..io import write_json_atomic
+
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(args.out, payload)
     return 0

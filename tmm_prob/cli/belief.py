@@ -17,22 +17,35 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _xyz(v) -> str:
+    return "(" + ", ".join(f"{x:.3f}" for x in v) + ")"
+
+
 def format_object(obj) -> str:
-    """Multi-line text of one object belief."""
+    """Multi-line text of one object belief, with what each number means."""
+    seen = "never" if obj.last_seen is None else f"{obj.last_seen:.2f} s"
     lines = [
-        f"{obj.id}  class={obj.cls}  status={obj.status}  n_obs={obj.n_obs}  last_seen={obj.last_seen}",
-        "  mean [m]: " + np.array2string(obj.mean, precision=4, suppress_small=True),
+        f"{obj.id}  class={obj.cls}  status={obj.status}  n_obs={obj.n_obs}  last_seen={seen}",
+        f"  mean [m]:            {_xyz(obj.mean)}",
     ]
     if obj.cov is None:
-        lines.append("  cov: none (deterministic belief)")
+        lines.append("  cov: none (a deterministic belief: a point, no uncertainty)")
     else:
-        sd = np.sqrt(np.diag(obj.cov))
-        lines.append("  sigma [m]: " + np.array2string(sd, precision=4, suppress_small=True))
-        lines.extend("  cov [m^2]: " + np.array2string(row, precision=6) for row in obj.cov)
+        sd = np.sqrt(np.clip(np.diag(obj.cov), 0.0, None))
+        lines.append(f"  sigma x, y, z [m]:   {_xyz(sd)}   (1-sigma per axis: the square roots of cov's diagonal)")
+        lines.extend(f"  cov [m^2] row {k}:    (" + ", ".join(f"{x:.4g}" for x in row) + ")"
+                     for k, row in enumerate(obj.cov))
     if obj.p_seen is not None:
-        lines.append(f"  p_seen: {obj.p_seen:.3f}")
-    for c in obj.components:
-        lines.append(f"  component w={c.weight:.3f} mean=" + np.array2string(c.mean, precision=4))
+        lines.append(f"  p_seen: {obj.p_seen:.3f}   (probability that the person has seen the object since it last "
+                     "moved)")
+    if obj.components:
+        lines.append(f"  a mixture of {len(obj.components)} places (mean/cov above summarise the most probable one):")
+        for k, c in enumerate(obj.components):
+            sd = "-" if c.cov is None else _xyz(np.sqrt(np.clip(np.diag(c.cov), 0.0, None)))
+            lines.append(f"    {k}: weight {c.weight:.3f}  mean {_xyz(c.mean)}  sigma {sd}")
+        if obj.p_seen is not None:
+            lines.append("    (where the person last knew it, weight 1 - p_seen, and where the robot knows it is "
+                         "now, weight p_seen)")
     return "\n".join(lines)
 
 
@@ -43,9 +56,12 @@ def run(args: argparse.Namespace) -> int:
             raise ValidationError(f"--object: no object with id {args.object!r} in {args.file}")
         print(format_object(belief[args.object]))
         return 0
-    print(f"{args.file}: {len(belief)} objects, {len(belief.classes)} classes, t={belief.t}")
+    t = "-" if belief.t is None else f"{belief.t:.2f} s"
+    print(f"{args.file}: {len(belief)} objects, {len(belief.classes)} classes, t={t}")
+    print(f"  {'id':<24} {'class':<18} {'mean x, y, z [m]':<27} {'max sigma [m]':<14} status")
     for obj in belief.objects():
-        sd = "-" if obj.cov is None else f"{np.sqrt(np.trace(obj.cov)):.3f}"
+        sd = "-" if obj.cov is None else f"{np.sqrt(max(float(np.max(np.diag(obj.cov))), 0.0)):.3f}"
         x, y, z = obj.mean
-        print(f"  {obj.id:<24} {obj.cls:<18} ({x:7.3f}, {y:7.3f}, {z:6.3f})  sigma={sd:<6} {obj.status}")
+        print(f"  {obj.id:<24} {obj.cls:<18} ({x:7.3f}, {y:7.3f}, {z:6.3f})  {sd:<14} {obj.status}")
+    print("  (max sigma: the largest per-axis 1-sigma; `--object ID` shows all of one object)")
     return 0

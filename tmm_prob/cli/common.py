@@ -34,34 +34,82 @@ def add_pipeline_args(p: argparse.ArgumentParser) -> None:
                    help="human trajectory between sightings (default astar)")
 
 
+#: RunConfig fields and the flags that set them (so that errors name the flag the user typed).
+_FLAGS = {"duration_s": "--duration", "rate_hz": "--rate", "metrics_every": "--metrics-every", "seed": "--seed"}
+
+
 def config_from_args(args: argparse.Namespace, seed: int | None = None) -> RunConfig:
-    return RunConfig(
-        scenario=args.scenario,
-        seed=args.seed if seed is None else seed,
-        household=args.household,
-        duration_s=args.duration,
-        rate_hz=args.rate,
-        metrics_every=args.metrics_every,
-    )
+    """The run config of the arguments, checked before any work (the household file is read).
+
+    A bad value is reported under the flag's own name (``--duration``, not ``duration_s``)."""
+    from ..errors import ValidationError
+    from ..sim.household import load_household
+
+    for hh in getattr(args, "households", None) or [args.household]:
+        load_household(hh)
+    try:
+        return RunConfig(
+            scenario=args.scenario,
+            seed=args.seed if seed is None else seed,
+            household=args.household,
+            duration_s=args.duration,
+            rate_hz=args.rate,
+            metrics_every=args.metrics_every,
+        )
+    except ValidationError as exc:
+        msg = str(exc)
+        for name, flag in _FLAGS.items():
+            if msg.startswith(name):
+                msg = flag + msg[len(name):]
+        raise ValidationError(msg) from None
 
 
-def progress_bar(desc: str, total: int | None = None, disable: bool | None = None) -> Any:
-    """A tqdm wrapper for an iterable (to stderr; off when stderr is not a terminal unless forced)."""
+#: ``tmm-prob --progress``: ``auto`` (bars only when stderr is a terminal), ``always`` or ``never``.
+PROGRESS = "auto"
+
+
+def progress_bar(desc: str, total: int | None = None, disable: bool | None = None, unit: str = "frame") -> Any:
+    """A tqdm wrapper for an iterable, to stderr, with the total and an ETA where the length is known;
+    off when stderr is not a terminal unless ``tmm-prob --progress always``."""
     from tqdm import tqdm
 
     if disable is None:
-        disable = not sys.stderr.isatty()
-    return functools.partial(tqdm, desc=desc, total=total, disable=disable, leave=False, unit="frame")
+        disable = PROGRESS == "never" or (PROGRESS == "auto" and not sys.stderr.isatty())
+    return functools.partial(tqdm, desc=desc, total=total, disable=disable, leave=False, unit=unit)
 
 
-def run_jobs(jobs: list, args: argparse.Namespace, desc: str) -> tuple[list, list]:
-    """Run sweep jobs on ``args.scheduler`` / ``args.workers`` with an episode progress bar; ``(rows, errors)``."""
-    from tqdm import tqdm
+def add_output_args(p: argparse.ArgumentParser, what: str, default: str | None = None) -> None:
+    """--out (required unless ``default``) and --overwrite."""
+    p.add_argument("--out", required=default is None, default=default, metavar="DIR",
+                   help=f"{what} (written when complete; default {default})" if default else
+                   f"{what} (written when complete)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing non-empty --out folder (a complete one of the same run is always replaced)")
 
+
+def check_out(args: argparse.Namespace, kinds: tuple[str, ...], config: RunConfig) -> None:
+    """Refuse, before any work, an --out that cannot be written or that holds something else without --overwrite."""
+    from ..io import check_output_dir, same_output
+
+    check_output_dir(args.out, args.overwrite or same_output(args.out, kinds, config.to_dict()), field="--out")
+
+
+def check_sweep_out(path: str) -> None:
+    """A sweep folder: created, or resumed when it exists; refused when it is a file or cannot be written."""
+    from ..io import check_output_dir
+
+    check_output_dir(path, overwrite=True, field="--out")
+
+
+def run_jobs(jobs: list, args: argparse.Namespace, desc: str, rows_dir=None) -> tuple[list, list]:
+    """Run sweep jobs on ``args.scheduler`` / ``args.workers`` with an episode progress bar; ``(rows, errors)``.
+
+    With ``rows_dir`` every finished job is saved at once and a re-run resumes (``args.force`` re-runs all)."""
     from ..experiments import run_sweep
 
     return run_sweep(jobs, scheduler=args.scheduler, max_workers=args.workers,
-                     progress=functools.partial(tqdm, total=len(jobs), desc=desc, unit="episode"))
+                     progress=progress_bar(desc, total=len(jobs), unit="episode"), rows_dir=rows_dir,
+                     force=getattr(args, "force", False))
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -81,5 +129,5 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-__all__ = ["ESTIMATORS", "SCENARIOS", "add_episode_args", "add_pipeline_args", "config_from_args",
-           "progress_bar", "parse_seeds"]
+__all__ = ["ESTIMATORS", "SCENARIOS", "add_episode_args", "add_output_args", "add_pipeline_args", "check_out",
+           "check_sweep_out", "config_from_args", "progress_bar", "parse_seeds", "run_jobs"]

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from ..experiments import RunConfig, run_comparison
+from ..experiments import RESULT_KINDS, RunConfig, run_comparison
 from ..report import markdown_table, summary_table, write_report
-from .common import progress_bar
+from .common import add_output_args, check_out, progress_bar
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -15,14 +15,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="episode length, seconds (default: the scenario's, 60)")
-    p.add_argument("--out", default="report", metavar="DIR", help="report folder (default ./report)")
+    add_output_args(p, "report folder", default="report")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     config = RunConfig(scenario="ParentsAreOut", seed=args.seed, duration_s=args.duration, curve_every=2, metrics_every=10)
+    check_out(args, RESULT_KINDS, config)
     result = run_comparison(config, progress=progress_bar("demo"))
-    out = write_report(result, args.out)
+    out = write_report(result, args.out, overwrite=args.overwrite)
     heads, cells = summary_table(result.summary())
     print(markdown_table(heads, cells))
     print(f"report written to {out}/summary.md ({result.timings['total']:.1f} s)")

@@ -11,17 +11,32 @@ small interface (DESIGN section 3)::
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from ..belief import BeliefState
 from ..observation import Observation, SensorView
+from ..validation import is_finite_vector, is_valid_covariance
+from ..world.geometry import CameraIntrinsics
 
-__all__ = ["Estimator", "UpdateResult", "EstimatorStats", "ASSIGNMENT_KINDS", "screen_observations"]
+__all__ = [
+    "ASSIGNMENT_KINDS",
+    "Estimator",
+    "EstimatorStats",
+    "UpdateResult",
+    "is_finite_point",
+    "is_known_class",
+    "is_rigid_transform",
+    "is_usable_covariance",
+    "is_usable_sensor_view",
+    "is_valid_point_count",
+    "screen_observations",
+]
 
 #: How a detection can be explained by an update.
 ASSIGNMENT_KINDS = ("match", "relocation", "false_positive", "skipped")
@@ -95,6 +110,91 @@ class Estimator(Protocol):
         ...
 
 
+def is_known_class(cls: Any, known_classes: set[str] | frozenset[str]) -> bool:
+    """True when ``cls`` is one of ``known_classes``; an unhashable label (a list, an array) is not."""
+    try:
+        return cls in known_classes
+    except TypeError:
+        return False
+
+
+def is_finite_point(value: Any) -> bool:
+    """True when ``value`` converts to a finite float vector of length 3; never raises (an int too large
+    for a float is not finite)."""
+    try:
+        return is_finite_vector(value)
+    except OverflowError:
+        return False
+
+
+def is_usable_covariance(cov: Any, size: int = 3) -> bool:
+    """True when ``cov`` converts to a ``(size, size)`` float matrix that is finite, symmetric and positive definite.
+
+    Never raises: a string, an object or a ragged list is simply not usable, and neither is a
+    square matrix of another size.
+    """
+    try:
+        arr = np.asarray(cov, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return False
+    if arr.shape != (size, size):
+        return False
+    try:
+        return is_valid_covariance(arr)
+    except OverflowError:
+        # a power of the largest entry overflowed inside the check (1e200 I); definiteness and the
+        # condition number do not depend on the scale, so the normalised matrix gives the verdict
+        return is_valid_covariance(arr / np.abs(arr).max())
+
+
+def is_valid_point_count(n_points: Any) -> bool:
+    """True when ``n_points`` (``Observation.n_points``) is a finite number >= 0; a string is not a number."""
+    if isinstance(n_points, (str, bytes)):
+        return False
+    try:
+        x = float(n_points)
+    except (TypeError, ValueError, OverflowError):
+        return False
+    return math.isfinite(x) and x >= 0.0
+
+
+def is_rigid_transform(T: np.ndarray) -> bool:
+    """True when the float array ``T`` is a finite 4x4 rigid transform (rotation orthonormal to 1e-5, det > 0)."""
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        return False
+    R = T[:3, :3]
+    return bool(
+        np.all(np.abs(R @ R.T - np.eye(3)) <= 1e-5)
+        and np.linalg.det(R) > 0
+        and T[3, 0] == 0.0 and T[3, 1] == 0.0 and T[3, 2] == 0.0 and T[3, 3] == 1.0
+    )
+
+
+def is_usable_sensor_view(sensor: Any) -> bool:
+    """True when ``sensor`` is a :class:`SensorView` fit for negative information.
+
+    That is: its ``camera`` is a :class:`~tmm_prob.world.geometry.CameraIntrinsics`, ``T_world_cam`` a
+    rigid transform, ``max_range_m`` a finite number > 0 and ``depth`` None or an array of the image's
+    shape that converts to floats.  Never raises; an estimator that gets an unusable view counts it as
+    ``skipped_bad_sensor`` and uses the frame's observations without negative information.
+    """
+    if not isinstance(sensor, SensorView) or not isinstance(sensor.camera, CameraIntrinsics):
+        return False
+    if isinstance(sensor.max_range_m, (str, bytes)):
+        return False
+    try:
+        T = np.asarray(sensor.T_world_cam, dtype=float)
+        max_range_m = float(sensor.max_range_m)
+        depth = None if sensor.depth is None else np.asarray(sensor.depth)
+        if depth is not None and depth.dtype.kind not in "biuf":
+            depth = np.asarray(depth, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return False
+    if not is_rigid_transform(T) or not (math.isfinite(max_range_m) and max_range_m > 0):
+        return False
+    return depth is None or depth.shape == (sensor.camera.height, sensor.camera.width)
+
+
 def screen_observations(
     observations: Sequence[Observation], known_classes: set[str] | frozenset[str], stats: EstimatorStats,
     need_cov: bool = False,
@@ -102,22 +202,24 @@ def screen_observations(
     """Indices of the observations fit to use; the others are counted in ``stats``.
 
     A detection is skipped (never raised on) when it is not an
-    :class:`Observation`, has a non-finite location, is of an unknown class, or
-    — with ``need_cov`` — has a covariance that is not symmetric positive
-    definite.  The keys counted are ``skipped_not_observation``,
-    ``skipped_nan``, ``skipped_unknown_class`` and ``skipped_bad_cov``.
+    :class:`Observation`, its location is not a finite vector of length 3, its
+    class is not one of ``known_classes`` (an unhashable label included), or
+    — with ``need_cov`` — its covariance is not a finite symmetric positive
+    definite (3, 3) matrix (:func:`is_usable_covariance`).  The keys counted
+    are ``skipped_not_observation``, ``skipped_nan``,
+    ``skipped_unknown_class`` and ``skipped_bad_cov``.  An estimator that
+    reads more fields screens them itself, with the helpers of this module and
+    its own ``skipped_*`` keys.
     """
-    from ..validation import is_finite_vector, is_valid_covariance
-
     keep: list[int] = []
     for i, obs in enumerate(observations):
         if not isinstance(obs, Observation):
             stats["skipped_not_observation"] += 1
-        elif not is_finite_vector(obs.mean):
+        elif not is_finite_point(obs.mean):
             stats["skipped_nan"] += 1
-        elif obs.cls not in known_classes:
+        elif not is_known_class(obs.cls, known_classes):
             stats["skipped_unknown_class"] += 1
-        elif need_cov and not is_valid_covariance(obs.cov):
+        elif need_cov and not is_usable_covariance(obs.cov):
             stats["skipped_bad_cov"] += 1
         else:
             keep.append(i)

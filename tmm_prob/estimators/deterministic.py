@@ -14,6 +14,8 @@ sensible reading of a 1:1 assignment when the object set is fixed.
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Sequence
 
 import numpy as np
@@ -38,8 +40,11 @@ class DeterministicEstimator:
     Attributes
     ----------
     stats : EstimatorStats
-        Counters of skipped detections (``skipped_nan``, ``skipped_unknown_class``, ...)
-        and of frames and matches.
+        Counters of frames, matches, unassigned and skipped detections, under the keys of
+        :func:`~tmm_prob.estimators.base.screen_observations` (``skipped_not_observation``,
+        ``skipped_nan``, ``skipped_unknown_class``), the same keys the factor graph uses.  Only an
+        observation's class and location are read, so a bad covariance or camera-frame field is no
+        reason to skip it.
     """
 
     def __init__(self, dims: int = 3) -> None:
@@ -71,10 +76,20 @@ class DeterministicEstimator:
     def update(
         self, observations: Sequence[Observation], t: float, sensor: SensorView | None = None
     ) -> UpdateResult:
-        """Apply Algorithm 1 to one frame.  ``sensor`` is ignored (no negative information)."""
+        """Apply Algorithm 1 to one frame.  ``sensor`` is ignored (no negative information).
+
+        A frame whose ``t`` is not a finite number is skipped and counted (``skipped_bad_time``), as in
+        the factor graph."""
         belief = self._require()
+        try:
+            t = float(t)
+        except (TypeError, ValueError, OverflowError):
+            t = float("nan")
+        result = UpdateResult(t=t, assignments=[(None, "skipped")] * len(observations))
+        if not math.isfinite(t):
+            self.stats["skipped_bad_time"] += 1
+            return result
         self.stats["frames"] += 1
-        result = UpdateResult(t=float(t), assignments=[(None, "skipped")] * len(observations))
         keep = screen_observations(observations, self._classes, self.stats)
         by_class: dict[str, list[int]] = {}
         for i in keep:

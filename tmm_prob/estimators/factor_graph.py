@@ -122,8 +122,16 @@ from ..association import gated_assignment
 from ..belief import BeliefState, ObjectBelief
 from ..errors import InputTypeError, NotInitializedError, ValidationError
 from ..observation import Observation, SensorView
-from ..validation import is_valid_covariance
-from .base import EstimatorStats, UpdateResult, screen_observations
+from .base import (
+    EstimatorStats,
+    UpdateResult,
+    is_finite_point,
+    is_rigid_transform,
+    is_usable_covariance,
+    is_usable_sensor_view,
+    is_valid_point_count,
+    screen_observations,
+)
 from .keys import KeyAllocator
 from .persistence import detection_update, miss_update, survival_predict
 
@@ -351,17 +359,6 @@ def _skew(p: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
-def _is_rigid(T: np.ndarray) -> bool:
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        return False
-    R = T[:3, :3]
-    return bool(
-        np.all(np.abs(R @ R.T - np.eye(3)) <= 1e-5)
-        and np.linalg.det(R) > 0
-        and T[3, 0] == 0.0 and T[3, 1] == 0.0 and T[3, 2] == 0.0 and T[3, 3] == 1.0
-    )
-
-
 class FactorGraphEstimator:
     """GTSAM factor-graph estimator of object locations with covariances (see the module docstring).
 
@@ -377,7 +374,7 @@ class FactorGraphEstimator:
         (negative information applied), ``became_missing``, ``marginal_queries``, ``windows_closed``,
         ``solver_failures`` and the ``skipped_*`` counters of bad input (``skipped_nan``,
         ``skipped_unknown_class``, ``skipped_bad_cov``, ``skipped_bad_range``, ``skipped_bad_pose``,
-        ``skipped_bad_pose_cov``, ``skipped_bad_time``, ``skipped_bad_sensor``, ...).
+        ``skipped_bad_pose_cov``, ``skipped_bad_n_points``, ``skipped_bad_time``, ``skipped_bad_sensor``, ...).
 
     Examples
     --------
@@ -582,7 +579,9 @@ class FactorGraphEstimator:
         t : float
             Time of the frame, seconds.
         sensor : SensorView, optional
-            What the camera could see (negative information); None disables negative information.
+            What the camera could see (negative information); None disables negative information, and so
+            does a view that is not usable (:func:`~tmm_prob.estimators.base.is_usable_sensor_view`), which
+            is counted as ``skipped_bad_sensor``.
 
         Returns
         -------
@@ -604,7 +603,7 @@ class FactorGraphEstimator:
             return result
         result.t = t
         self.stats["frames"] += 1
-        if sensor is not None and not self._sensor_ok(sensor):
+        if sensor is not None and not is_usable_sensor_view(sensor):
             self.stats["skipped_bad_sensor"] += 1
             sensor = None
         p = self.params
@@ -646,22 +645,10 @@ class FactorGraphEstimator:
             self._close_window()
         return result
 
-    def _sensor_ok(self, sensor: SensorView) -> bool:
-        if not isinstance(sensor, SensorView):
-            return False
-        T = np.asarray(sensor.T_world_cam, dtype=float)
-        if not _is_rigid(T):
-            return False
-        if sensor.depth is not None:
-            d = np.asarray(sensor.depth)
-            if d.shape != (sensor.camera.height, sensor.camera.width):
-                return False
-        return math.isfinite(float(sensor.max_range_m)) and sensor.max_range_m > 0
-
     def _memo_key(self, tag: str, value) -> tuple | None:
         try:
             arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             return None
         return (tag, arr.shape, arr.tobytes())
 
@@ -672,7 +659,7 @@ class FactorGraphEstimator:
             return None
         if key not in self._frame_memo:
             T = np.asarray(T_in, dtype=float)
-            self._frame_memo[key] = T if _is_rigid(T) else None
+            self._frame_memo[key] = T if is_rigid_transform(T) else None
         return self._frame_memo[key]
 
     def _checked_pose_cov(self, C_in) -> np.ndarray | None:
@@ -684,7 +671,7 @@ class FactorGraphEstimator:
             return None
         if key not in self._frame_memo:
             C = np.asarray(C_in, dtype=float)
-            self._frame_memo[key] = 0.5 * (C + C.T) if C.shape == (6, 6) and is_valid_covariance(C) else None
+            self._frame_memo[key] = 0.5 * (C + C.T) if is_usable_covariance(C, size=6) else None
         return self._frame_memo[key]
 
     def _prepare(self, i: int, obs: Observation) -> _Detection | None:
@@ -693,10 +680,10 @@ class FactorGraphEstimator:
         R_obs = 0.5 * (np.asarray(obs.cov, dtype=float) + np.asarray(obs.cov, dtype=float).T)
         if obs.kind == "world":
             return _Detection(i, obs.cls, np.asarray(obs.mean, dtype=float), R_obs, "world")
-        pc = np.asarray(obs.point_cam, dtype=float)
-        if pc.shape != (3,) or not np.all(np.isfinite(pc)):
+        if not is_finite_point(obs.point_cam):
             self.stats["skipped_nan"] += 1
             return None
+        pc = np.asarray(obs.point_cam, dtype=float)
         r = float(np.linalg.norm(pc))
         if pc[2] <= 0.0 or r < p.min_range_m:
             self.stats["skipped_bad_range"] += 1
@@ -709,14 +696,19 @@ class FactorGraphEstimator:
         if pose_cov is None:
             self.stats["skipped_bad_pose_cov"] += 1
             return None
+        # image area at 1 m depth; an infinite one would turn the object's learned area into NaN
+        area_m2 = float(obs.n_points) * float(pc[2]) * float(pc[2]) if is_valid_point_count(obs.n_points) else math.nan
+        if not math.isfinite(area_m2):
+            self.stats["skipped_bad_n_points"] += 1
+            return None
         u = pc / r
         var_b = p.bearing_sigma_rad**2
         var_r = (p.range_sigma_m + p.range_sigma_per_m2 * r * r) ** 2
         if p.use_observation_covariance and obs.cov_cam is not None:
-            C = np.asarray(obs.cov_cam, dtype=float)
-            if C.shape != (3, 3) or not is_valid_covariance(C):
+            if not is_usable_covariance(obs.cov_cam):
                 self.stats["skipped_bad_cov"] += 1
                 return None
+            C = np.asarray(obs.cov_cam, dtype=float)
             P_perp = _EYE3 - np.outer(u, u)
             M = P_perp @ C @ P_perp  # lateral part: eigenvalues (l1, l2, 0)
             tr = M[0, 0] + M[1, 1] + M[2, 2]
@@ -733,8 +725,7 @@ class FactorGraphEstimator:
         R = Rot @ C_cam @ Rot.T + J @ pose_cov @ J.T
         z = Rot @ pc + T[:3, 3]
         sig = np.sqrt(np.array([var_b, var_b, var_r]))
-        return _Detection(i, obs.cls, z, 0.5 * (R + R.T), "camera", pc, r, sig, T, pose_cov,
-                          float(obs.n_points) * pc[2] * pc[2])
+        return _Detection(i, obs.cls, z, 0.5 * (R + R.T), "camera", pc, r, sig, T, pose_cov, area_m2)
 
     # ------------------------------------------------------------------ association
     def _match_terms(self, members: np.ndarray, Z: np.ndarray, Rs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

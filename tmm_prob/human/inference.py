@@ -146,6 +146,13 @@ class HumanInferenceParams:
         sample's weight as an independent chance — see the module docstring).
     gaze_tau_s : float
         Correlation time of the view offset of a gaze hypothesis, seconds.
+    scan_sigma_rad : float
+        Spread of the head's quick look-around on top of the slow offset, radians: each gaze
+        hypothesis adds a second, fast unit Ornstein-Uhlenbeck process (time constant ``scan_tau_s``)
+        scaled by this — a person's eyes sweep the room every few seconds, so over a dwell they take
+        in more than one field of view; not to ``ground_truth`` poses.  0 turns it off.
+    scan_tau_s : float
+        Correlation time of the look-around, seconds.
     range_log_sigma : float
         Spread (log scale) of how far a person notices objects: each gaze hypothesis scales the
         visibility ranges by ``exp(range_log_sigma * z)``, ``z ~ N(0, 1)``, for the whole stream.
@@ -179,6 +186,8 @@ class HumanInferenceParams:
     w_sure: float = 0.4
     gaze_hypotheses: int = 64
     gaze_tau_s: float = 30.0
+    scan_sigma_rad: float = 0.0
+    scan_tau_s: float = 1.0
     range_log_sigma: float = 0.0
     seed: int = 0
     perceived_surface: bool = True
@@ -196,9 +205,11 @@ class HumanInferenceParams:
         p = check_probability(self.w_min, "w_min")
         if p == 0.0:
             raise ValidationError(f"w_min must be in (0, 1], got {self.w_min!r}")
-        for name in ("perception_sigma_m", "glance_s", "moved_threshold_m", "initial_sigma_m", "gaze_tau_s"):
+        for name in ("perception_sigma_m", "glance_s", "moved_threshold_m", "initial_sigma_m", "gaze_tau_s",
+                     "scan_tau_s"):
             check_positive(getattr(self, name), name)
         check_positive(self.head_sigma_rad, "head_sigma_rad", allow_zero=True)
+        check_positive(self.scan_sigma_rad, "scan_sigma_rad", allow_zero=True)
         check_positive(self.covisible_m, "covisible_m", allow_zero=True)
         check_positive(self.range_log_sigma, "range_log_sigma", allow_zero=True)
         check_probability(self.w_sure, "w_sure")
@@ -537,6 +548,8 @@ class HumanBeliefInference(SightingPipeline):
         self._hist: list[tuple[Trajectory, np.ndarray | None, np.ndarray | None]] = []
         self._hist_n = 0
         self._prism_rng = np.random.default_rng([self.params.seed, 2])  # its own stream: the rest unchanged
+        self._scan_rng = np.random.default_rng([self.params.seed, 3])  # the look-around's own stream
+        self._s = np.zeros(max(self._n_hyp, 1))  # the hypotheses' unit look-around offsets
         self.views = RobotViewMemory()
 
     # ------------------------------------------------------------------ where the person went
@@ -573,22 +586,30 @@ class HumanBeliefInference(SightingPipeline):
         """View offsets (K, N) of the gaze hypotheses at the samples of ``traj``, radians (None: independent samples).
 
         Each hypothesis is a unit Ornstein-Uhlenbeck process ``u_k(t)`` (time constant ``gaze_tau_s``,
-        carried on from the previous trajectory), scaled by the sample's view-direction uncertainty;
-        the hypotheses come in antithetic pairs (``u`` and ``-u``).
+        carried on from the previous trajectory), scaled by the sample's view-direction uncertainty,
+        plus — unless the poses are the eyes' own — the look-around: a second unit process ``s_k(t)``
+        (time constant ``scan_tau_s``) scaled by ``scan_sigma_rad``.  The hypotheses come in
+        antithetic pairs (``u`` and ``-u``, ``s`` and ``-s``).
         """
         if self._n_hyp == 0:
             return None
         half = self._n_hyp // 2
         sigma = self._view_sigma(traj)
+        scan = 0.0 if traj.mode == "ground_truth" else self.params.scan_sigma_rad
         out = np.empty((self._n_hyp, len(traj)))
-        u, t_prev = self._u, self._u_t
+        u, s, t_prev = self._u, self._s, self._u_t
         for i, t_i in enumerate(traj.times):
-            rho = 0.0 if t_prev is None else float(np.exp(-max(float(t_i) - t_prev, 0.0) / self.params.gaze_tau_s))
+            dt = 0.0 if t_prev is None else max(float(t_i) - t_prev, 0.0)
+            rho = 0.0 if t_prev is None else float(np.exp(-dt / self.params.gaze_tau_s))
             e = self._rng.standard_normal(half)
             u = rho * u + np.sqrt(1.0 - rho**2) * np.concatenate([e, -e])
+            if scan > 0.0:
+                rho_s = 0.0 if t_prev is None else float(np.exp(-dt / self.params.scan_tau_s))
+                f = self._scan_rng.standard_normal(half)
+                s = rho_s * s + np.sqrt(1.0 - rho_s**2) * np.concatenate([f, -f])
             t_prev = float(t_i) if t_prev is None else max(t_prev, float(t_i))
-            out[:, i] = u * sigma[i]
-        self._u, self._u_t = u, t_prev
+            out[:, i] = u * sigma[i] + (s * scan if scan > 0.0 else 0.0)
+        self._u, self._s, self._u_t = u, s, t_prev
         return out
 
     def _view_sigma(self, traj: Trajectory) -> np.ndarray:

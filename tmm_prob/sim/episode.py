@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import logging
+import zipfile
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..belief import BeliefState, ObjectBelief
-from ..errors import FormatError, InputTypeError
+from ..errors import FormatError, InputTypeError, ValidationError
 from ..observation import Frame
 from ..world.geometry import CameraIntrinsics
 from ..world.occupancy import OccupancyGrid, load_map, save_map
@@ -261,23 +262,44 @@ class EpisodeWriter:
     Parameters
     ----------
     directory : str or Path
-        Created if needed.
+        The episode folder.  It is built in a hidden temporary sibling and renamed into place, with
+        its manifest, by :meth:`close`; until then (and after an interruption) ``directory`` is untouched.
     object_ids : list of str
         The order of objects in the per-step arrays.
     save_frames : bool
         Write each step's images as ``frames/<agent>_<step>.npz``.
+    overwrite : bool
+        Replace an existing non-empty ``directory`` (checked here, before any step is simulated).
 
-    Call :meth:`add` per step, then :meth:`close` with the header fields.
+    Call :meth:`add` per step, then :meth:`close` with the header fields; or use it as a context
+    manager, which calls :meth:`abort` (removing the temporary folder) if the block raises.
     """
 
-    def __init__(self, directory: str | Path, object_ids: list[str], save_frames: bool = False) -> None:
+    def __init__(self, directory: str | Path, object_ids: list[str], save_frames: bool = False,
+                 overwrite: bool = False) -> None:
+        from contextlib import ExitStack
+
+        from ..io import atomic_directory
+
         self.directory = Path(directory)
-        self.directory.mkdir(parents=True, exist_ok=True)
         self.ids = list(object_ids)
         self.save_frames = bool(save_frames)
         self._steps: list[dict] = []
+        self._stack = ExitStack()
+        self._tmp = self._stack.enter_context(atomic_directory(self.directory, "episode", overwrite=overwrite))
         if self.save_frames:
-            (self.directory / "frames").mkdir(exist_ok=True)
+            (self._tmp / "frames").mkdir(exist_ok=True)
+
+    def __enter__(self) -> EpisodeWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            self.abort()
+
+    def abort(self) -> None:
+        """Give up: remove the temporary folder, leave ``directory`` as it was."""
+        self._stack.__exit__(RuntimeError, RuntimeError("episode writing aborted"), None)
 
     def add(self, step: EpisodeStep) -> None:
         """Record one step (and write its frames)."""
@@ -290,12 +312,12 @@ class EpisodeWriter:
                 arrays = {"depth": fr.depth, "instance": fr.instance}
                 if fr.rgb is not None:
                     arrays["rgb"] = fr.rgb
-                np.savez_compressed(self.directory / "frames" / f"{name}_{k:06d}.npz", **arrays)
+                np.savez_compressed(self._tmp / "frames" / f"{name}_{k:06d}.npz", **arrays)
 
     def close(self, *, config: dict, household: Household, grid: OccupancyGrid, initial_robot_belief: BeliefState,
               initial_person_belief: BeliefState, tidy_state: BeliefState, events: list[RelocationEvent],
               instance_labels: dict, stats: Counter | dict) -> Path:
-        """Write the header, the steps and the map; returns the directory."""
+        """Write the header, the steps and the map, and rename the folder into place; returns the directory."""
         ids = self.ids
         header = {
             "format": _FORMAT,
@@ -312,17 +334,21 @@ class EpisodeWriter:
             "n_steps": len(self._steps),
             "frames_saved": self.save_frames,
         }
-        out = self.directory
-        (out / "steps.json").write_text(json.dumps({"format": _FORMAT, "format_version": EPISODE_FORMAT_VERSION,
-                                                    "steps": self._steps}))
-        save_map(grid, out / "map.yaml")
-        # the header last: a directory without it is not (yet) an episode
-        (out / "episode.json").write_text(json.dumps(header))
-        return out
+        out = self._tmp
+        try:
+            (out / "steps.json").write_text(json.dumps({"format": _FORMAT, "format_version": EPISODE_FORMAT_VERSION,
+                                                        "steps": self._steps}))
+            save_map(grid, out / "map.yaml")
+            (out / "episode.json").write_text(json.dumps(header))
+        except BaseException:
+            self.abort()
+            raise
+        self._stack.close()  # manifest, then the rename
+        return self.directory
 
 
-def save_episode(episode: Episode, directory: str | Path, save_frames: bool = False) -> Path:
-    """Write ``episode`` to ``directory`` (created if needed) in the documented open format.
+def save_episode(episode: Episode, directory: str | Path, save_frames: bool = False, overwrite: bool = False) -> Path:
+    """Write ``episode`` to ``directory`` in the documented open format, all at once (see :class:`EpisodeWriter`).
 
     Parameters
     ----------
@@ -330,6 +356,8 @@ def save_episode(episode: Episode, directory: str | Path, save_frames: bool = Fa
     directory : str or Path
     save_frames : bool
         Also write every frame's images as ``frames/<agent>_<step>.npz`` (compressed).
+    overwrite : bool
+        Replace an existing non-empty ``directory``.
 
     Returns
     -------
@@ -338,24 +366,21 @@ def save_episode(episode: Episode, directory: str | Path, save_frames: bool = Fa
     """
     if not isinstance(episode, Episode):
         raise InputTypeError(f"episode must be an Episode, got {type(episode).__name__}")
-    writer = EpisodeWriter(directory, episode.object_ids, save_frames)
-    for step in episode.steps:
-        writer.add(step)
-    return writer.close(
-        config=episode.config, household=episode.household, grid=episode.grid,
-        initial_robot_belief=episode.initial_robot_belief, initial_person_belief=episode.initial_person_belief,
-        tidy_state=episode.tidy_state, events=episode.events, instance_labels=episode.instance_labels,
-        stats=episode.stats,
-    )
+    with EpisodeWriter(directory, episode.object_ids, save_frames, overwrite=overwrite) as writer:
+        for step in episode.steps:
+            writer.add(step)
+        return writer.close(
+            config=episode.config, household=episode.household, grid=episode.grid,
+            initial_robot_belief=episode.initial_robot_belief, initial_person_belief=episode.initial_person_belief,
+            tidy_state=episode.tidy_state, events=episode.events, instance_labels=episode.instance_labels,
+            stats=episode.stats,
+        )
 
 
 def _read_json(path: Path, what: str) -> dict:
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise FormatError(f"{path.parent} is not an episode directory: {path.name} is missing") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise FormatError(f"cannot read the episode {what} {path}: {str(exc).splitlines()[0]}") from None
+    from ..io import read_json
+
+    data = read_json(path, f"episode {what}")
     if not isinstance(data, dict) or data.get("format") != _FORMAT:
         raise FormatError(f"{path} is not a tmm_prob episode file (field 'format' must be {_FORMAT!r})")
     if data.get("format_version") != EPISODE_FORMAT_VERSION:
@@ -366,7 +391,8 @@ def _read_json(path: Path, what: str) -> dict:
     return data
 
 
-def load_episode(directory: str | Path, load_frames: bool = True) -> Episode:
+def load_episode(directory: str | Path, load_frames: bool = True,
+                 agents: tuple[str, ...] = ("robot", "person")) -> Episode:
     """Read an episode written by :func:`save_episode`.
 
     Parameters
@@ -374,15 +400,23 @@ def load_episode(directory: str | Path, load_frames: bool = True) -> Episode:
     directory : str or Path
     load_frames : bool
         Load the saved images (when the episode has them) into the steps' frames.
+    agents : tuple of str
+        Whose frames to load (``"robot"``, ``"person"``); the other agent's frames stay None.  Replaying
+        an episode through the estimators needs only the robot's, half the memory.
 
     Raises
     ------
     FormatError
         One-line message: not an episode directory, unreadable JSON, wrong format version, malformed field.
     """
+    from ..io import read_manifest
+
     d = Path(directory)
     if not d.is_dir():
         raise FormatError(f"episode directory {d} does not exist")
+    if not set(agents) <= {"robot", "person"}:
+        raise ValidationError(f"agents must be a subset of ('robot', 'person'), got {agents!r}")
+    files = set(read_manifest(d, "episode")["files"])
     header = _read_json(d / "episode.json", "header")
     body = _read_json(d / "steps.json", "steps")
     try:
@@ -428,10 +462,15 @@ def load_episode(directory: str | Path, load_frames: bool = True) -> Episode:
             pose_cov = None if s["robot_pose_cov"] is None else np.asarray(s["robot_pose_cov"], dtype=float).reshape(6, 6)
             robot_frame = person_frame = None
             if frames_saved:
-                robot_frame = _load_frame(d / "frames" / f"robot_{k:06d}.npz", t, cam, T_r if T_rl is None else T_rl,
-                                          pose_cov, labels, kp, "robot", T_true=T_r)
-                person_frame = _load_frame(d / "frames" / f"person_{k:06d}.npz", t, cam, T_p, None, labels, kp,
-                                           "person")
+                for agent in agents:
+                    if f"frames/{agent}_{k:06d}.npz" not in files:
+                        raise FormatError(f"episode {d} is incomplete: frames/{agent}_{k:06d}.npz is not in its manifest")
+                if "robot" in agents:
+                    robot_frame = _load_frame(d / "frames" / f"robot_{k:06d}.npz", t, cam,
+                                              T_r if T_rl is None else T_rl, pose_cov, labels, kp, "robot", T_true=T_r)
+                if "person" in agents:
+                    person_frame = _load_frame(d / "frames" / f"person_{k:06d}.npz", t, cam, T_p, None, labels, kp,
+                                               "person")
             episode.steps.append(EpisodeStep(
                 t=t, robot_frame=robot_frame, person_frame=person_frame, true_state=true_state,
                 person_belief=person_belief, person_pose=pp, robot_pose=rp, person_keypoints=kp,
@@ -458,8 +497,8 @@ def _load_frame(path: Path, t: float, cam: CameraIntrinsics, T: np.ndarray, pose
             depth = z["depth"]
             instance = z["instance"]
             rgb = z["rgb"] if "rgb" in z.files else None
-    except (OSError, ValueError, KeyError) as exc:
-        raise FormatError(f"cannot read frame {path}: {str(exc).splitlines()[0]}") from None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        raise FormatError(f"cannot read frame {path}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
     return Frame(t=t, camera=cam, T_world_cam=T, depth=depth, rgb=rgb, pose_cov=pose_cov, instance=instance,
                  instance_labels=labels, person_keypoints=kp if agent == "robot" else None, agent=agent,
                  T_world_cam_true=T_true)

@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import FormatError, InputTypeError
+from ..io.files import read_json
+from ..validation import describe, file_number
 from ..world.occupancy import OccupancyGrid
 from .mesh import Mesh, box_mesh, concatenate_meshes
 
@@ -499,56 +501,63 @@ def load_household(name_or_path: str | Path | Household) -> Household:
     Raises
     ------
     FormatError
-        Unknown name and no such file, unreadable JSON, or an invalid household
-        (the message names the field: overlapping walls, unknown class, surface
-        outside the house, ...).
+        Unknown name and no such file, a folder, a binary file, unreadable or too deeply nested JSON, or an
+        invalid household (a one-line message naming the file and the field: overlapping walls, unknown
+        class, surface outside the house, ...).
     """
     if isinstance(name_or_path, Household):
         return name_or_path
     if not isinstance(name_or_path, (str, Path)):
         raise InputTypeError(f"household must be a name or a path, got {type(name_or_path).__name__}")
-    text = None
     source = str(name_or_path)
     if isinstance(name_or_path, str) and name_or_path in builtin_households():
-        text = resources.files("tmm_prob.sim").joinpath(f"households/{name_or_path}.json").read_text()
-    else:
-        path = Path(name_or_path)
-        if not path.is_file():
-            raise FormatError(
-                f"unknown household {source!r}: not a built-in ({', '.join(builtin_households())}) and no such file"
-            )
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise FormatError(f"cannot read household file {path}: {exc}") from exc
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"household {source!r} is not valid JSON: {exc}") from exc
+        data = json.loads(resources.files("tmm_prob.sim").joinpath(f"households/{name_or_path}.json").read_text())
+        return parse_household(data, source=source)
+    path = Path(name_or_path)
+    if not path.exists() and not path.is_symlink():
+        raise FormatError(
+            f"unknown household {source!r}: not a built-in ({', '.join(builtin_households())}) and no such file"
+        )
+    data = read_json(path, "household file")
     return parse_household(data, source=source)
 
 
-def _num(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise FormatError(f"{where} must be a finite number, got {value!r}")
-    return float(value)
+#: Largest coordinate (absolute value) a household may use, metres.
+MAX_COORD_M = 1000.0
+#: Largest extent of a household's rooms along x or y, metres (the walking grid is rasterised at 5 cm).
+MAX_HOUSE_SIZE_M = 100.0
 
 
-def _point(value: Any, where: str, n: int = 2) -> tuple[float, ...]:
-    if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise FormatError(f"{where} must be a list of {n} numbers, got {value!r}")
-    return tuple(_num(v, f"{where}[{k}]") for k, v in enumerate(value))
+def _num(value: Any, where: str, lo: float | None = None, hi: float | None = None) -> float:
+    """``value`` as a finite float (a JSON number, not a bool or a string), optionally within ``[lo, hi]``."""
+    return file_number(value, where, lo, hi)
 
 
-def _get(d: Any, key: str, where: str, kind: type | tuple = object) -> Any:
+def _point(value: Any, where: str, n: int = 2, limit: float = MAX_COORD_M) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) != n:
+        raise FormatError(f"{where} must be a list of {n} numbers, got {describe(value)}")
+    return tuple(_num(v, f"{where}[{k}]", -limit, limit) for k, v in enumerate(value))
+
+
+_TYPE_NAMES = {str: "a string", list: "a list", dict: "a JSON object"}
+
+
+def _get(d: Any, key: str, where: str, kind: type = object) -> Any:
+    """``d[key]`` of a JSON object ``d`` found at ``where`` ("" at the top level), of JSON type ``kind``."""
     if not isinstance(d, dict):
-        raise FormatError(f"{where} must be a JSON object, got {type(d).__name__}")
+        raise FormatError(f"{where or 'the document'} must be a JSON object, got {type(d).__name__}")
+    name = f"{where}.{key}" if where else key
     if key not in d:
-        raise FormatError(f"{where} is missing the field {key!r}")
+        raise FormatError(f"field {name!r} is missing")
     value = d[key]
     if kind is not object and not isinstance(value, kind):
-        raise FormatError(f"field {where}.{key} has the wrong type: {type(value).__name__}")
+        raise FormatError(f"field {name!r} must be {_TYPE_NAMES.get(kind, kind.__name__)}, got {type(value).__name__}")
     return value
+
+
+def _opt(d: dict, key: str, where: str, kind: type, default: Any) -> Any:
+    """``d.get(key, default)`` of JSON type ``kind`` (an optional field)."""
+    return _get(d, key, where, kind) if key in d else default
 
 
 def parse_household(data: Any, source: str = "<dict>") -> Household:
@@ -557,113 +566,129 @@ def parse_household(data: Any, source: str = "<dict>") -> Household:
     Raises
     ------
     FormatError
-        Naming the bad field (see :func:`load_household`).
+        A one-line message ``household '<source>': <what is wrong, naming the field>``
+        (see :func:`load_household`).
     """
-    where = f"household {source!r}"
+    try:
+        return _parse_household(data, source)
+    except FormatError as exc:
+        raise FormatError(f"household {str(source)!r}: {exc}") from exc
+
+
+def _parse_household(data: Any, source: str) -> Household:
     if not isinstance(data, dict):
-        raise FormatError(f"{where} must be a JSON object, got {type(data).__name__}")
+        raise FormatError(f"the document must be a JSON object, got {type(data).__name__}")
     if data.get("schema") != "tmm_prob.household":
-        raise FormatError(f"{where}: field 'schema' must be 'tmm_prob.household', got {data.get('schema')!r}")
-    if data.get("schema_version") != HOUSEHOLD_SCHEMA_VERSION:
-        raise FormatError(
-            f"{where}: field 'schema_version' must be {HOUSEHOLD_SCHEMA_VERSION}, got {data.get('schema_version')!r}"
-        )
+        raise FormatError(f"field 'schema' must be 'tmm_prob.household', got {describe(data.get('schema'))}")
+    version = data.get("schema_version")
+    if isinstance(version, bool) or version != HOUSEHOLD_SCHEMA_VERSION:
+        raise FormatError(f"field 'schema_version' must be {HOUSEHOLD_SCHEMA_VERSION}, got {describe(version)}")
     known = set(object_classes())
-    name = _get(data, "name", where, str)
-    height = _num(data.get("wall_height_m", 2.5), f"{where}: wall_height_m")
+    name = _get(data, "name", "", str)
+    _opt(data, "description", "", str, "")
+    height = _num(data.get("wall_height_m", 2.5), "wall_height_m")
     if not 2.0 <= height <= 3.5:
-        raise FormatError(f"{where}: wall_height_m must be in [2.0, 3.5], got {height}")
-    thickness = _num(data.get("wall_thickness_m", 0.1), f"{where}: wall_thickness_m")
+        raise FormatError(f"wall_height_m must be in [2.0, 3.5], got {height}")
+    thickness = _num(data.get("wall_thickness_m", 0.1), "wall_thickness_m")
     if not 0.02 <= thickness <= 0.5:
-        raise FormatError(f"{where}: wall_thickness_m must be in [0.02, 0.5], got {thickness}")
+        raise FormatError(f"wall_thickness_m must be in [0.02, 0.5], got {thickness}")
 
     rooms: list[Room] = []
-    for k, r in enumerate(_get(data, "rooms", where, list)):
+    for k, r in enumerate(_get(data, "rooms", "", list)):
         w = f"rooms[{k}]"
+        rname = _get(r, "name", w, str)
         rect = _point(_get(r, "rect", w), f"{w}.rect", 4)
         if not (rect[0] < rect[2] and rect[1] < rect[3]):
             raise FormatError(f"{w}.rect must be [xmin, ymin, xmax, ymax] with min < max, got {list(rect)}")
-        rooms.append(Room(_get(r, "name", w, str), str(r.get("kind", r["name"])), rect))
+        rooms.append(Room(rname, _opt(r, "kind", w, str, rname), rect))
     if not rooms:
-        raise FormatError(f"{where}: field 'rooms' is empty")
+        raise FormatError("field 'rooms' is empty")
     room_names = [r.name for r in rooms]
     if len(set(room_names)) != len(room_names):
-        raise FormatError(f"{where}: room names must be unique, got {room_names}")
+        raise FormatError(f"room names must be unique, got {describe(room_names, 200)}")
+    r = np.array([room.rect for room in rooms])
+    size = max(r[:, 2].max() - r[:, 0].min(), r[:, 3].max() - r[:, 1].min())
+    if size > MAX_HOUSE_SIZE_M:
+        raise FormatError(f"field 'rooms': the house spans {size:.1f} m, more than the {MAX_HOUSE_SIZE_M:.0f} m "
+                          "a household may span")
 
     walls: list[Wall] = []
-    for k, wd in enumerate(_get(data, "walls", where, list)):
+    for k, wd in enumerate(_get(data, "walls", "", list)):
         w = f"walls[{k}]"
         a = _point(_get(wd, "start", w), f"{w}.start")
         b = _point(_get(wd, "end", w), f"{w}.end")
-        t = _num(wd.get("thickness_m", thickness), f"{w}.thickness_m")
+        t = _num(wd.get("thickness_m", thickness), f"{w}.thickness_m", 0.02, 0.5)
         wall = Wall(a, b, t, height)
         if wall.length < 1e-6:
             raise FormatError(f"{w} has zero length (start == end == {list(a)})")
         walls.append(wall)
     _check_wall_overlaps(walls)
 
-    rules_raw = _get(data, "placement_rules", where, dict)
+    rules_raw = _get(data, "placement_rules", "", dict)
     rules: dict[str, frozenset[str]] = {}
     for kind, classes in rules_raw.items():
         rules[kind] = frozenset(_check_classes(classes, f"placement_rules.{kind}", known))
 
     furniture: list[Furniture] = []
     ids: set[str] = set()
-    for k, fd in enumerate(_get(data, "furniture", where, list)):
+    for k, fd in enumerate(_get(data, "furniture", "", list)):
         w = f"furniture[{k}]"
         fid = _get(fd, "id", w, str)
-        w = f"furniture {fid!r}"
+        w = f"furniture {describe(fid)}"
         if fid in ids:
             raise FormatError(f"{w}: duplicate furniture id")
         ids.add(fid)
         kind = _get(fd, "kind", w, str)
         if kind not in rules:
-            raise FormatError(f"{w}: kind {kind!r} has no entry in placement_rules ({sorted(rules)})")
+            raise FormatError(f"{w}: kind {describe(kind)} has no entry in placement_rules "
+                              f"({describe(sorted(rules), 200)})")
         shape = fd.get("shape", _DEFAULT_SHAPE.get(kind, "box"))
-        if shape not in SHAPES:
-            raise FormatError(f"{w}: shape must be one of {SHAPES}, got {shape!r}")
+        if not isinstance(shape, str) or shape not in SHAPES:
+            raise FormatError(f"{w}: shape must be one of {SHAPES}, got {describe(shape)}")
         room = _get(fd, "room", w, str)
         if room not in room_names:
-            raise FormatError(f"{w}: unknown room {room!r} (rooms: {room_names})")
+            raise FormatError(f"{w}: unknown room {describe(room)} (rooms: {describe(room_names, 200)})")
         center = _point(_get(fd, "center", w), f"{w}.center")
         size = _point(_get(fd, "size_m", w), f"{w}.size_m", 3)
         if min(size[:2]) <= 0 or size[2] < 0:
             raise FormatError(f"{w}.size_m must be positive, got {list(size)}")
         if size[2] >= height:
             raise FormatError(f"{w}.size_m height {size[2]} reaches the ceiling ({height} m)")
-        shelves = tuple(_num(v, f"{w}.shelf_heights_m") for v in fd.get("shelf_heights_m", []))
+        shelves = tuple(_num(v, f"{w}.shelf_heights_m[{j}]")
+                        for j, v in enumerate(_opt(fd, "shelf_heights_m", w, list, [])))
         if any(not 0.0 < z < size[2] for z in shelves):
-            raise FormatError(f"{w}.shelf_heights_m must lie strictly between 0 and the height {size[2]}, got {list(shelves)}")
+            raise FormatError(f"{w}.shelf_heights_m must lie strictly between 0 and the height {size[2]}, "
+                              f"got {list(shelves)}")
         allowed = rules[kind]
         if "allowed_classes" in fd:
             allowed = frozenset(_check_classes(fd["allowed_classes"], f"{w}.allowed_classes", known))
-        f = Furniture(fid, kind, shape, room, center, size, math.radians(_num(fd.get("yaw_deg", 0.0), f"{w}.yaw_deg")),
-                      shelves, allowed)
+        yaw = math.radians(_num(fd.get("yaw_deg", 0.0), f"{w}.yaw_deg"))
+        f = Furniture(fid, kind, shape, room, center, size, yaw, shelves, allowed)
         _check_inside(f, rooms, room, w)
         furniture.append(f)
 
     objects: list[ObjectSpec] = []
     fur_by_id = {f.id: f for f in furniture}
     seen_cls: set[str] = set()
-    for k, od in enumerate(_get(data, "objects", where, list)):
+    for k, od in enumerate(_get(data, "objects", "", list)):
         w = f"objects[{k}]"
         cls = _get(od, "cls", w, str)
         if cls not in known:
-            raise FormatError(f"{w}: unknown object class {cls!r} (not in the project's class list)")
+            raise FormatError(f"{w}: unknown object class {describe(cls)} (not in the project's class list)")
         if cls in seen_cls:
             raise FormatError(f"{w}: class {cls!r} listed twice")
         seen_cls.add(cls)
         count = od.get("count", 1)
         if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= 50:
-            raise FormatError(f"{w}.count must be an integer in [1, 50], got {count!r}")
+            raise FormatError(f"{w}.count must be an integer in [1, 50], got {describe(count)}")
         home = od.get("home")
         if home is None:
             home = [f.id for f in furniture if cls in f.allowed]
         if not isinstance(home, list) or not home:
-            raise FormatError(f"{w}.home must be a non-empty list of furniture ids, got {home!r}")
+            raise FormatError(f"{w}.home must be a non-empty list of furniture ids, got {describe(home)}")
         for h in home:
-            if h not in fur_by_id:
-                raise FormatError(f"{w}.home: unknown furniture {h!r}")
+            if not isinstance(h, str) or h not in fur_by_id:
+                raise FormatError(f"{w}.home: unknown furniture {describe(h)}")
             if cls not in fur_by_id[h].allowed:
                 raise FormatError(f"{w}.home: class {cls!r} may not rest on {h!r} (kind {fur_by_id[h].kind!r})")
         if not any(cls in f.allowed for f in furniture if f.id not in home):
@@ -671,15 +696,15 @@ def parse_household(data: Any, source: str = "<dict>") -> Household:
         objects.append(ObjectSpec(cls, count, tuple(home)))
 
     doorways: list[Doorway] = []
-    for k, dd in enumerate(data.get("doorways", [])):
+    for k, dd in enumerate(_opt(data, "doorways", "", list, [])):
         w = f"doorways[{k}]"
         pair = _get(dd, "rooms", w, list)
-        if len(pair) != 2 or any(r not in room_names for r in pair):
-            raise FormatError(f"{w}.rooms must name two known rooms, got {pair!r}")
+        if len(pair) != 2 or any(not isinstance(r, str) or r not in room_names for r in pair):
+            raise FormatError(f"{w}.rooms must name two known rooms, got {describe(pair)}")
         doorways.append(Doorway((pair[0], pair[1]), _point(_get(dd, "center", w), f"{w}.center"),
-                                _num(dd.get("width_m", 0.9), f"{w}.width_m")))
+                                _num(dd.get("width_m", 0.9), f"{w}.width_m", 0.0, MAX_HOUSE_SIZE_M)))
 
-    entrance = np.asarray(_point(_get(data, "entrance", where), "entrance"), dtype=float)
+    entrance = np.asarray(_point(_get(data, "entrance", ""), "entrance"), dtype=float)
     hh = Household(name, tuple(rooms), tuple(walls), tuple(doorways), tuple(furniture), tuple(objects), rules,
                    entrance, height, data, source)
     _check_connectivity(hh)
@@ -688,10 +713,10 @@ def parse_household(data: Any, source: str = "<dict>") -> Household:
 
 def _check_classes(classes: Any, where: str, known: set[str]) -> list[str]:
     if not isinstance(classes, list):
-        raise FormatError(f"{where} must be a list of class names, got {classes!r}")
+        raise FormatError(f"{where} must be a list of class names, got {describe(classes)}")
     for c in classes:
-        if c not in known:
-            raise FormatError(f"{where}: unknown object class {c!r} (not in the project's class list)")
+        if not isinstance(c, str) or c not in known:
+            raise FormatError(f"{where}: unknown object class {describe(c)} (not in the project's class list)")
     return list(classes)
 
 
@@ -739,15 +764,15 @@ def _check_connectivity(hh: Household) -> None:
     labels, _ = ndimage.label(free, structure=np.ones((3, 3)))
     cell = grid.world_to_cell(hh.entrance)
     if not grid.in_bounds(cell) or not free[cell[1], cell[0]]:
-        raise FormatError(f"household {hh.name!r}: entrance {hh.entrance.tolist()} is not free floor")
+        raise FormatError(f"field 'entrance': entrance {hh.entrance.tolist()} is not free floor")
     lab = labels[cell[1], cell[0]]
     for room in hh.rooms:
         x0, y0, x1, y1 = room.rect
         ix0, iy0 = grid.world_to_cell([x0, y0])
         ix1, iy1 = grid.world_to_cell([x1, y1])
         if not (labels[iy0:iy1 + 1, ix0:ix1 + 1] == lab).any():
-            raise FormatError(f"household {hh.name!r}: room {room.name!r} cannot be reached from the entrance")
+            raise FormatError(f"room {room.name!r} cannot be reached from the entrance")
     raw = hh.occupancy_grid(0.05, furniture=False)
     for d in hh.doorways:
         if raw.is_blocked(np.asarray(d.center))[()]:
-            raise FormatError(f"household {hh.name!r}: doorway at {list(d.center)} is blocked by a wall")
+            raise FormatError(f"doorway at {list(d.center)} is blocked by a wall")

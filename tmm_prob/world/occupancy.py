@@ -17,6 +17,8 @@ when ``p > occupied_thresh``, free when ``p < free_thresh``, unknown otherwise.
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import FormatError, ValidationError
-from ..validation import check_array, check_positive
+from ..io.files import read_text, write_text_atomic
+from ..validation import check_array, check_positive, describe, file_number
 
 __all__ = ["OccupancyGrid", "load_map", "save_map"]
 
@@ -190,10 +193,23 @@ class OccupancyGrid:
         return img[::-1].copy()
 
 
+def _write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename (all or nothing)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def save_map(grid: OccupancyGrid, yaml_path: str | Path, image_format: str = "pgm") -> Path:
     """Write ``grid`` as a map_server YAML file and an image beside it (PGM or PNG).
 
-    Returns the YAML path.
+    Both files are written atomically (a temporary file and a rename), the image first, so a reader
+    never sees a half-written file.  Returns the YAML path.
     """
     import cv2
     import yaml
@@ -202,8 +218,10 @@ def save_map(grid: OccupancyGrid, yaml_path: str | Path, image_format: str = "pg
         raise ValidationError(f"image_format must be 'pgm' or 'png', got {image_format!r}")
     yaml_path = Path(yaml_path)
     image_path = yaml_path.with_suffix("." + image_format)
-    if not cv2.imwrite(str(image_path), grid.to_image()):
-        raise FormatError(f"could not write the map image {image_path}")
+    ok, buf = cv2.imencode("." + image_format, grid.to_image())
+    if not ok:
+        raise FormatError(f"could not encode the map image {image_path}")
+    _write_bytes_atomic(image_path, buf.tobytes())
     meta = {
         "image": image_path.name,
         "mode": "trinary",
@@ -213,56 +231,87 @@ def save_map(grid: OccupancyGrid, yaml_path: str | Path, image_format: str = "pg
         "occupied_thresh": 0.65,
         "free_thresh": 0.196,
     }
-    yaml_path.write_text(yaml.safe_dump(meta, sort_keys=False))
+    write_text_atomic(yaml_path, yaml.safe_dump(meta, sort_keys=False))
     return yaml_path
 
 
-def load_map(yaml_path: str | Path) -> OccupancyGrid:
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _yaml_number(meta: dict, key: str, where: str, default: float | None = None) -> float:
+    """``meta[key]`` as a finite float: a YAML number, not a bool or a string."""
+    return file_number(meta.get(key, default), f"{where}: field {key!r}")
+
+
+def load_map(yaml_path: str | Path, allow_outside_image: bool = False) -> OccupancyGrid:
     """Read a map_server map (YAML + PGM/PNG), honouring ``negate``, the thresholds and ``origin``.
+
+    Parameters
+    ----------
+    yaml_path : str or Path
+        The map's YAML file.
+    allow_outside_image : bool
+        Accept an ``image`` that lies outside the YAML's folder (after resolving symlinks and ``..``).
+        By default such a map is refused, so that a map file cannot make the reader open an
+        arbitrary file elsewhere.
 
     Raises
     ------
     FormatError
-        If the YAML lacks a field, a field has a bad value, or the image cannot be read.
+        A one-line message naming the file and the field: the YAML is missing, a folder, not UTF-8
+        text, not YAML, not a mapping, lacks a field or has a field of the wrong type or value; the
+        image is missing, outside the folder (unless allowed), or not an image OpenCV can decode.
     """
-    import cv2
     import yaml
 
     yaml_path = Path(yaml_path)
+    text = read_text(yaml_path, "map YAML")
+    where = f"map YAML {yaml_path}"
     try:
-        meta = yaml.safe_load(yaml_path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise FormatError(f"cannot read map YAML {yaml_path}: {exc}") from exc
+        meta = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise FormatError(f"{where} is not valid YAML: {_one_line(exc)}") from None
+    except RecursionError:
+        raise FormatError(f"{where} is nested too deeply to be a map YAML") from None
+    except (ValueError, TypeError, OverflowError) as exc:  # e.g. a date 2001-13-45, an over-long integer
+        raise FormatError(f"{where} holds a value YAML cannot build: {_one_line(exc)}") from None
     if not isinstance(meta, dict):
-        raise FormatError(f"map YAML {yaml_path} must hold a mapping, got {type(meta).__name__}")
+        raise FormatError(f"{where} must hold a mapping, got {type(meta).__name__}")
     for key in ("image", "resolution", "origin"):
         if key not in meta:
-            raise FormatError(f"map YAML {yaml_path} is missing the field {key!r}")
-    try:
-        resolution = float(meta["resolution"])
-        origin = [float(v) for v in meta["origin"]]
-        negate = int(meta.get("negate", 0))
-        occ_t = float(meta.get("occupied_thresh", 0.65))
-        free_t = float(meta.get("free_thresh", 0.196))
-    except (TypeError, ValueError) as exc:
-        raise FormatError(f"map YAML {yaml_path} has a malformed field: {exc}") from exc
+            raise FormatError(f"{where} is missing the field {key!r}")
+    resolution = _yaml_number(meta, "resolution", where)
     if not resolution > 0:
-        raise FormatError(f"field 'resolution' must be > 0, got {meta['resolution']!r}")
-    if len(origin) != 3:
-        raise FormatError(f"field 'origin' must be [x, y, yaw], got {meta['origin']!r}")
-    if negate not in (0, 1):
-        raise FormatError(f"field 'negate' must be 0 or 1, got {meta['negate']!r}")
+        raise FormatError(f"{where}: field 'resolution' must be > 0, got {describe(meta['resolution'])}")
+    origin_raw = meta["origin"]
+    if not isinstance(origin_raw, list) or len(origin_raw) != 3:
+        raise FormatError(f"{where}: field 'origin' must be [x, y, yaw], got {describe(origin_raw)}")
+    origin = tuple(_yaml_number({"origin": v}, "origin", where) for v in origin_raw)
+    negate = meta.get("negate", 0)
+    if negate not in (0, 1) or not isinstance(negate, int):
+        raise FormatError(f"{where}: field 'negate' must be 0 or 1, got {describe(negate)}")
+    occ_t = _yaml_number(meta, "occupied_thresh", where, 0.65)
+    free_t = _yaml_number(meta, "free_thresh", where, 0.196)
     if not 0.0 <= free_t < occ_t <= 1.0:
-        raise FormatError(f"fields 'free_thresh' ({free_t}) and 'occupied_thresh' ({occ_t}) must satisfy 0 <= free < occupied <= 1")
+        raise FormatError(f"{where}: fields 'free_thresh' ({free_t}) and 'occupied_thresh' ({occ_t}) must satisfy "
+                          "0 <= free < occupied <= 1")
     mode = meta.get("mode", "trinary")
-    if mode not in ("trinary", "scale", "raw"):
-        raise FormatError(f"field 'mode' must be trinary, scale or raw, got {mode!r}")
-    image_path = Path(meta["image"])
-    if not image_path.is_absolute():
-        image_path = yaml_path.parent / image_path
-    img = cv2.imread(str(image_path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise FormatError(f"cannot read map image {image_path} (field 'image' of {yaml_path})")
+    if not isinstance(mode, str) or mode not in ("trinary", "scale", "raw"):
+        raise FormatError(f"{where}: field 'mode' must be trinary, scale or raw, got {describe(mode)}")
+    image = meta["image"]
+    if not isinstance(image, str) or not image or "\0" in image:
+        raise FormatError(f"{where}: field 'image' must be a file name, got {describe(image)}")
+    image_path = yaml_path.parent / image  # an absolute image replaces the folder
+    try:
+        resolved = image_path.resolve()
+        folder = yaml_path.parent.resolve()
+    except (OSError, RuntimeError, ValueError) as exc:  # a symlink loop, ...
+        raise FormatError(f"{where}: field 'image' ({image_path}) cannot be resolved: {_one_line(exc)}") from None
+    if not allow_outside_image and not resolved.is_relative_to(folder):
+        raise FormatError(f"{where}: field 'image' ({image_path}) lies outside the map's folder {folder}; "
+                          "pass allow_outside_image=True to read it")
+    img = _read_image(image_path, f"map image {image_path} (field 'image' of {yaml_path})")
     if img.ndim == 3:
         # map_server averages the colour channels (alpha ignored)
         img = img[..., :3].mean(axis=2)
@@ -275,4 +324,32 @@ def load_map(yaml_path: str | Path) -> OccupancyGrid:
     if mode == "raw":
         occupied = value >= 100
         unknown = value == 255
-    return OccupancyGrid(occupied[::-1].copy(), resolution, tuple(origin), unknown[::-1].copy() if unknown.any() else None)
+    try:
+        return OccupancyGrid(occupied[::-1].copy(), resolution, origin, unknown[::-1].copy() if unknown.any() else None)
+    except ValueError as exc:
+        raise FormatError(f"{where}: {_one_line(exc)}") from exc
+
+
+def _read_image(path: Path, what: str) -> np.ndarray:
+    """Decode the image at ``path`` (any depth, channels kept); anything unreadable is a :class:`FormatError`."""
+    import cv2
+
+    try:
+        if path.is_dir():
+            raise FormatError(f"cannot read {what}: it is a directory")
+        if not path.is_file():
+            raise FormatError(f"cannot read {what}: no such file")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise FormatError(f"cannot read {what}: {exc.strerror or _one_line(exc)}") from None
+    if not data:
+        raise FormatError(f"cannot read {what}: the file is empty")
+    try:
+        img = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+    except cv2.error as exc:
+        raise FormatError(f"cannot read {what}: OpenCV cannot decode it ({_one_line(exc)[:200]})") from None
+    if img is None or img.size == 0 or img.ndim not in (2, 3):
+        raise FormatError(f"cannot read {what}: not an image OpenCV can decode")
+    if not (np.issubdtype(img.dtype, np.integer) or np.issubdtype(img.dtype, np.floating)):
+        raise FormatError(f"cannot read {what}: unsupported pixel type {img.dtype}")
+    return img
