@@ -104,21 +104,35 @@ def test_security_is_checked_and_passed_to_the_client(monkeypatch):
         _open("tcp://127.0.0.1:8786", connect_timeout_s=0)
 
 
+_TLS_SCRIPT = """
+import sys
+import distributed
+from distributed.security import Security
+from tmm_prob.sweep import executor
+
+c, k = sys.argv[1], sys.argv[2]
+sec = Security(tls_ca_file=c, tls_client_cert=c, tls_client_key=k, tls_scheduler_cert=c, tls_scheduler_key=k,
+               tls_worker_cert=c, tls_worker_key=k, require_encryption=True)
+with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1",
+                              security=sec, dashboard_address=None) as cluster:
+    assert cluster.scheduler_address.startswith("tls://"), cluster.scheduler_address
+    with executor(cluster.scheduler_address, security=sec, connect_timeout_s=10.0) as ex:
+        print("result", ex.submit(pow, 2, 5).result(timeout=10))
+"""
+
+
 def test_jobs_run_on_a_tls_cluster(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    """In a subprocess of its own: Dask's event loops are process-wide and other tests start clusters too."""
+    pytest.importorskip("distributed")
     if shutil.which("openssl") is None:
         pytest.skip("needs the openssl command to make a test certificate")
-    from distributed.security import Security
+    import sys
 
     cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
     subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", str(key), "-out",
                     str(cert), "-days", "1", "-subj", "/CN=127.0.0.1", "-addext", "subjectAltName=IP:127.0.0.1"],
                    check=True, capture_output=True, timeout=30)
-    c, k = str(cert), str(key)
-    sec = Security(tls_ca_file=c, tls_client_cert=c, tls_client_key=k, tls_scheduler_cert=c, tls_scheduler_key=k,
-                   tls_worker_cert=c, tls_worker_key=k, require_encryption=True)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1",
-                                  security=sec, dashboard_address=None) as cluster:
-        assert cluster.scheduler_address.startswith("tls://")
-        with executor(cluster.scheduler_address, security=sec, connect_timeout_s=10.0) as ex:
-            assert ex.submit(pow, 2, 5).result(timeout=10) == 32
+    proc = subprocess.run([sys.executable, "-c", _TLS_SCRIPT, str(cert), str(key)], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "result 32" in proc.stdout

@@ -43,7 +43,7 @@ def _listed(run: str | Path, d: Path) -> set[str] | None:
     run = Path(run)
     root = run if (run / "beliefs").is_dir() else run.parent if d == run else run
     if (root / MANIFEST_NAME).is_file() or (root / "config.json").is_file():
-        files = read_manifest(root, ("result", "report"))["files"]
+        files = read_manifest(root, ("result", "report", "stream"))["files"]
         return {Path(f).name for f in files if f.startswith("beliefs/")}
     return None
 

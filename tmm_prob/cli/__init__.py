@@ -20,7 +20,7 @@ from ..errors import TmmProbError
 __all__ = ["main", "build_parser", "COMMAND_MODULES"]
 
 #: Sub-command modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ["demo", "run", "ablation", "sweep", "simulate", "belief", "assist"]
+COMMAND_MODULES = ["demo", "run", "ablation", "sweep", "simulate", "belief", "assist", "bag"]
 
 
 def build_parser() -> argparse.ArgumentParser:
