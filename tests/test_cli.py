@@ -1,11 +1,10 @@
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from tmm_prob.belief import BeliefState, GaussianComponent, ObjectBelief, load_belief, save_belief
-from tmm_prob.cli import COMMAND_MODULES, build_parser, main
+from tmm_prob.cli import build_parser, main
 
 from .conftest import make_belief
 

@@ -15,7 +15,6 @@ sensible reading of a 1:1 assignment when the object set is fixed.
 from __future__ import annotations
 
 import math
-
 from collections.abc import Sequence
 
 import numpy as np
