@@ -172,3 +172,12 @@ def test_a_bad_time_skips_the_frame_in_both_estimators(t):
         assert r.assignments == [(None, "skipped")]
         assert est.stats["skipped_bad_time"] == 1 and est.stats["frames"] == 0
         assert est.belief().to_dict() == before
+
+
+def test_a_late_frame_never_turns_the_belief_time_back_in_either_estimator():
+    for est in (make_estimator(), FactorGraphEstimator()):
+        if isinstance(est, FactorGraphEstimator):
+            est.initialize(make_belief(["mug", "mug", "plate"], rng=np.random.default_rng(1), t=0.0))
+        est.update([], 2.0)
+        est.update([obs("mug", [1.0, 1.0, 0.8])], 1.0)
+        assert est.belief().t == 2.0

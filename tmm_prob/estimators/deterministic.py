@@ -111,7 +111,7 @@ class DeterministicEstimator:
             for r in set(range(len(det_idx))) - set(rows.tolist()):
                 result.assignments[det_idx[r]] = (None, "false_positive")
                 self.stats["unassigned"] += 1
-        belief.t = float(t)
+        belief.t = t if belief.t is None else max(belief.t, t)  # a late frame never turns time back
         return result
 
     def belief(self) -> BeliefState:
