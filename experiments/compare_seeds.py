@@ -75,9 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     base = RunConfig(duration_s=args.duration, curve_every=2, metrics_every=10, expected_smcc_samples=32)
-    jobs = []
-    for det in args.perception:
-        jobs += make_jobs(base, [Variant(e, det, det, "astar") for e in ESTIMATORS], args.seeds)
+    # one job per seed: one simulated episode feeds every perception x estimator variant
+    jobs = make_jobs(base, [Variant(e, det, det, "astar") for det in args.perception for e in ESTIMATORS], args.seeds)
     rows, errors = run_jobs(jobs, args, "compare")
     for e in errors:
         print("failed:", e)
