@@ -30,8 +30,8 @@ from typing import Any
 
 from ..errors import FormatError, ValidationError
 
-__all__ = ["MANIFEST_NAME", "atomic_directory", "check_output_dir", "config_hash", "read_json", "read_manifest",
-           "read_text", "same_output", "seal_directory", "write_json_atomic", "write_text_atomic"]
+__all__ = ["MANIFEST_NAME", "atomic_directory", "check_output_dir", "config_hash", "move_into_place", "read_json",
+           "read_manifest", "read_text", "same_output", "seal_directory", "write_json_atomic", "write_text_atomic"]
 
 MANIFEST_NAME = "MANIFEST.json"
 _MANIFEST_FORMAT = "tmm_prob.manifest"
@@ -138,6 +138,23 @@ def _listing(directory: Path) -> dict[str, int]:
     return files
 
 
+def move_into_place(src: Path, target: Path, overwrite: bool, field: str = "out") -> None:
+    """Rename the finished folder ``src`` to ``target`` (a sibling): an empty ``target`` is replaced, a
+    non-empty one only with ``overwrite`` (moved aside, then removed once ``src`` is in place)."""
+    if target.exists():
+        if target.is_dir() and not any(target.iterdir()):
+            target.rmdir()
+        elif not overwrite:  # appeared while we worked
+            raise ValidationError(f"{field} {str(target)!r} appeared while it was being written; nothing was replaced")
+    if target.exists():
+        old = target.parent / f".{target.name}.old-{uuid.uuid4().hex[:8]}"
+        os.replace(target, old)
+        os.replace(src, target)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(src, target)
+
+
 @contextmanager
 def atomic_directory(target: str | Path, kind: str, config: Any = None, overwrite: bool = False,
                      field: str = "out") -> Iterator[Path]:
@@ -161,19 +178,7 @@ def atomic_directory(target: str | Path, kind: str, config: Any = None, overwrit
             json.dump(manifest, fh, indent=1)
             fh.flush()
             os.fsync(fh.fileno())
-        if target.exists():
-            if target.is_dir() and not any(target.iterdir()):
-                target.rmdir()
-            elif not overwrite:  # appeared while we worked
-                raise ValidationError(f"{field} {str(target)!r} appeared while it was being written; "
-                                      "nothing was replaced")
-        if target.exists():
-            old = target.parent / f".{target.name}.old-{uuid.uuid4().hex[:8]}"
-            os.replace(target, old)
-            os.replace(tmp, target)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, target)
+        move_into_place(tmp, target, overwrite, field)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -76,10 +76,8 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import shutil
 import tempfile
-import uuid
 from collections import Counter
 from collections.abc import Iterable, Iterator, MutableMapping
 from dataclasses import asdict, dataclass, fields
@@ -92,7 +90,7 @@ from ..errors import FormatError, InputTypeError, TmmProbError, ValidationError
 from ..observation import Frame
 from ..validation import check_array, check_pose, describe
 from ..world.geometry import CameraIntrinsics, invert_pose
-from .files import check_output_dir
+from .files import check_output_dir, move_into_place
 
 __all__ = [
     "STORAGES",
@@ -657,19 +655,7 @@ def export_bag(
         bagdir = tmp / target.name
         with Writer(bagdir, version=_ROS2_BAG_VERSION, storage_plugin=plugin) as writer:
             _write_all(writer, typestore, frames, persons, topics)
-        if target.exists():
-            if target.is_dir() and not any(target.iterdir()):
-                target.rmdir()
-            elif not overwrite:
-                raise ValidationError(f"path {str(target)!r} appeared while the bag was being written; "
-                                      "nothing was replaced")
-        if target.exists():
-            old = target.parent / f".{target.name}.old-{uuid.uuid4().hex[:8]}"
-            os.replace(target, old)
-            os.replace(bagdir, target)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(bagdir, target)
+        move_into_place(bagdir, target, overwrite, field="path")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     logger.info("wrote bag %s (%s)", target, storage)
