@@ -58,8 +58,12 @@ def comparison_table(rows: list[dict]) -> str:
                 by_seed.setdefault(r["seed"], {})[r["estimator"]] = r["mean_smcc_inference"]
         ratios = {s: v["factor_graph"] / v["deterministic"] for s, v in sorted(by_seed.items()) if len(v) == 2}
         per_seed = ", ".join(f"{s}: {q:.2f}" for s, q in ratios.items())
+        lost = [s for s, q in ratios.items() if q > 1.0]
+        worst = max(ratios, key=ratios.get) if ratios else None
         lines.append(f"- {det}: mean inference error ratio factor_graph / deterministic = "
-                     f"{np.mean(list(ratios.values())):.3f} over {len(ratios)} seeds (per seed {per_seed})")
+                     f"{np.mean(list(ratios.values())):.3f} over {len(ratios)} seeds; seeds lost (ratio > 1): "
+                     f"{len(lost)} of {len(ratios)}" + (f", worst seed {worst} at {ratios[worst]:.2f}" if lost else "")
+                     + f" (per seed {per_seed})")
     return "\n".join(lines)
 
 
@@ -72,8 +76,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scheduler", default=None)
     ap.add_argument("--out", default=str(ROOT / "results" / "compare"))
     ap.add_argument("--no-readme", action="store_true")
+    ap.add_argument("--from-results", action="store_true",
+                    help="rebuild the table (and the README block) from --out's summary, without running")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
+    if args.from_results:
+        from tmm_prob.experiments import load_rows
+
+        rows = load_rows(args.out).to_dict("records")
+        text = comparison_table(rows)
+        print(text)
+        if not args.no_readme:
+            seeds = sorted({int(r["seed"]) for r in rows})
+            span = f"{seeds[0]}-{seeds[-1]}"
+            replace_block("comparison", "\n".join([
+                f"ParentsAreOut, default household, seeds {span}, mean ± std over seeds; produced by "
+                f"`python experiments/compare_seeds.py --seeds {span}` (table rebuilt with `--from-results`).",
+                "",
+                text,
+            ]))
+        return 0
     base = RunConfig(duration_s=args.duration, curve_every=2, metrics_every=10, expected_smcc_samples=32)
     # one job per seed: one simulated episode feeds every perception x estimator variant
     jobs = make_jobs(base, [Variant(e, det, det, "astar") for det in args.perception for e in ESTIMATORS], args.seeds)
