@@ -52,7 +52,7 @@ def test_export_then_run_bag_reproduces_the_direct_run(episode_dir, direct, tmp_
     assert read_manifest(kit, "bag_export")["files"]
     run = tmp_path / "run"
     assert main(["run-bag", str(kit / "bag"), "--map", str(kit / "map.yaml"), "--initial", str(kit / "initial.json"),
-                 "--person-initial", str(kit / "person_initial.json"), "--preset", "tmm_prob",
+                 "--person-initial", str(kit / "person_initial.json"),
                  "--checkpoint-every", "2", "--out", str(run)]) == 0
     assert read_manifest(run, "stream")
     assert direct.frames["n_sightings"] and sum(direct.frames["n_observations"]) > 0

@@ -41,7 +41,7 @@ def _listed(run: str | Path, d: Path) -> set[str] | None:
     from ..io import MANIFEST_NAME, read_manifest
 
     run = Path(run)
-    root = run if (run / "beliefs").is_dir() else run.parent if d == run else run
+    root = run if d != run else run.parent  # the run folder, or the parent of a beliefs folder given directly
     if (root / MANIFEST_NAME).is_file() or (root / "config.json").is_file():
         files = read_manifest(root, ("result", "report", "stream"))["files"]
         return {Path(f).name for f in files if f.startswith("beliefs/")}

@@ -12,12 +12,6 @@ from pathlib import Path
 from ..errors import ValidationError
 from .common import progress_bar
 
-#: Topic presets: ``stretch`` (a Hello Robot Stretch RE2's head camera, the defaults of
-#: :class:`~tmm_prob.io.rosbag.BagTopics`) and ``tmm_prob`` (a bag written by ``export-bag``: the same
-#: topics plus the simulator's extras, which the defaults read wherever a bag has them — so today the
-#: two presets are the same field values, named for what the user has).
-PRESETS = ("stretch", "tmm_prob")
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     from ..experiments import ESTIMATORS, PERCEPTION_CHOICES
@@ -37,10 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "bag needs learned)")
     p.add_argument("--pose", default=None, choices=PERCEPTION_CHOICES, help="person-pose back end (default: --perception)")
     p.add_argument("--trajectory", default="astar", choices=STREAM_TRAJECTORIES, help="default astar")
-    p.add_argument("--preset", default="stretch", choices=PRESETS,
-                   help="topic names and frames: stretch (Stretch RE2 defaults) or tmm_prob (a bag from export-bag)")
     p.add_argument("--topic", action="append", default=[], metavar="FIELD=VALUE",
-                   help="override one field of the preset, e.g. --topic rgb_topic=/head/rgb (repeatable)")
+                   help="override one field of BagTopics (defaults: a Stretch RE2's head camera, which is also what "
+                        "export-bag writes), e.g. --topic rgb_topic=/head/rgb (repeatable)")
     p.add_argument("--checkpoint-every", type=float, default=5.0, metavar="S",
                    help="keep both beliefs every S seconds of bag time (default 5)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (written when complete)")
@@ -57,14 +50,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.set_defaults(func=export_bag)
 
 
-def topics_from_args(preset: str, overrides: list[str]):
-    """The :class:`~tmm_prob.io.rosbag.BagTopics` of ``--preset`` with the ``--topic FIELD=VALUE`` overrides."""
+def topics_from_args(overrides: list[str]):
+    """The default :class:`~tmm_prob.io.rosbag.BagTopics` with the ``--topic FIELD=VALUE`` overrides."""
     import dataclasses
 
     from ..io.rosbag import BagTopics
 
-    topics = BagTopics()  # both presets: a bag from export-bag has the Stretch's topic names, and its
-    # camera pose with covariance on ``camera_pose_topic`` is read whenever the bag has it
+    topics = BagTopics()  # a bag from export-bag has these topic names too; its camera pose with covariance
+    # (``camera_pose_topic``) is read whenever a bag has it
     fields = {f.name: f for f in dataclasses.fields(BagTopics)}
     changes = {}
     for item in overrides:
@@ -94,7 +87,7 @@ def run_bag(args: argparse.Namespace) -> int:
     from ..world.occupancy import load_map
 
     check_output_dir(args.out, args.overwrite, field="--out")
-    topics = topics_from_args(args.preset, args.topic)
+    topics = topics_from_args(args.topic)
     grid = load_map(args.map)
     initial = load_belief(args.initial)
     person = load_belief(args.person_initial) if args.person_initial else None
@@ -104,7 +97,7 @@ def run_bag(args: argparse.Namespace) -> int:
     result = run_frames(read_bag(args.bag, topics, stats=stats), initial, grid, initial_person=person,
                         estimator=args.estimator, perception=args.perception, pose=args.pose,
                         trajectory=args.trajectory, checkpoint_every_s=args.checkpoint_every,
-                        source={"bag": str(Path(args.bag).resolve()), "preset": args.preset, "topics": args.topic},
+                        source={"bag": str(Path(args.bag).resolve()), "topics": args.topic},
                         progress=progress_bar("run-bag", total=n), stats=stats)
     out = result.save(args.out, overwrite=args.overwrite)
     skipped = {k: v for k, v in result.stats.items() if k.startswith("skipped") and v}
@@ -117,13 +110,8 @@ def run_bag(args: argparse.Namespace) -> int:
 
 def _count(summary: dict, topics) -> int | None:
     """The number of depth images in the bag (the progress bar's total), where the summary says."""
-    for key in ("depth_topic", "depth"):
-        name = getattr(topics, key, None)
-        if name:
-            entry = (summary.get("topics") or {}).get(name)
-            if isinstance(entry, dict) and isinstance(entry.get("count"), int):
-                return entry["count"]
-    return None
+    entry = (summary.get("topics") or {}).get(topics.depth_topic)
+    return entry["count"] if isinstance(entry, dict) and isinstance(entry.get("count"), int) else None
 
 
 def export_bag(args: argparse.Namespace) -> int:
@@ -146,5 +134,5 @@ def export_bag(args: argparse.Namespace) -> int:
     out = Path(args.out)
     print(f"wrote {len(episode.steps)} frames as a {args.storage} bag to {out / 'bag'}; run it with\n"
           f"  tmm-prob run-bag {out / 'bag'} --map {out / 'map.yaml'} --initial {out / 'initial.json'} "
-          f"--person-initial {out / 'person_initial.json'} --preset tmm_prob --out RUN")
+          f"--person-initial {out / 'person_initial.json'} --out RUN")
     return 0
