@@ -81,8 +81,10 @@ logger = logging.getLogger(__name__)
 ESTIMATORS = ("factor_graph", "deterministic")
 TRAJECTORY_MODES = ("astar", "ground_truth", "none")
 #: Perception back ends: ground truth, a noise-model preset (``noise_model`` = ``noise_model:paper_like``), learned.
+#: A variant also takes ``noise_model:<noise spec>``, a preset with scaled failure rates
+#: (:meth:`~tmm_prob.perception.NoiseModelParams.from_spec`, e.g. ``noise_model:paper_like@s=2``).
 PERCEPTION_CHOICES = ("ground_truth", "noise_model", "noise_model:clean", "noise_model:paper_like",
-                      "noise_model:hard", "learned")
+                      "noise_model:cluttered", "noise_model:hard", "learned")
 RESULT_FORMAT_VERSION = 1
 #: Manifest kinds that hold a result: a bare result folder and a report folder (a result plus its report).
 RESULT_KINDS = ("result", "report")
@@ -93,6 +95,11 @@ def _normalise_perception(spec: str, field_name: str) -> str:
         spec = "noise_model:paper_like"
     if spec in ("gt", "GT"):
         spec = "ground_truth"
+    if isinstance(spec, str) and spec.startswith("noise_model:") and "@" in spec:
+        from .perception.noise_model import noise_spec, parse_noise_spec
+
+        preset, scales = parse_noise_spec(spec.split(":", 1)[1])
+        return "noise_model:" + noise_spec(preset, **scales)
     if spec not in PERCEPTION_CHOICES:
         raise ValidationError(f"{field_name} must be one of {PERCEPTION_CHOICES}, got {spec!r}")
     return spec
@@ -743,18 +750,26 @@ def run_variants(
         # metrics
         t0 = time.perf_counter()
         full = (k % config.metrics_every == 0) or k == n_steps - 1
+        # what several variants share is scored once: the person's true belief against the truth, and each
+        # robot estimator's belief (variants of one estimator and detection share it)
+        human_truth = smcc_per_object(step.person_belief, step.true_state) if scored else np.nan
+        robot_scored: dict[tuple[str, str], tuple[BeliefState, float]] = {}
         for v, h in humans.items():
             if not scored:
                 if k in cps:
                     checkpoints[v].append({"t": t, "robot": robots[(v.estimator, v.detection)].belief(),
                                            "human_inferred": h.belief()})
                 continue
-            robot_b = robots[(v.estimator, v.detection)].belief()
+            key = (v.estimator, v.detection)
+            if key not in robot_scored:
+                b = robots[key].belief()
+                robot_scored[key] = (b, smcc_per_object(b, step.true_state))
+            robot_b, robot_smcc = robot_scored[key]
             human_b = h.belief()
             f = frames[v]
             f["smcc_inference"].append(smcc_per_object(human_b, step.person_belief))
-            f["smcc_human_truth"].append(smcc_per_object(step.person_belief, step.true_state))
-            f["smcc_robot"].append(smcc_per_object(robot_b, step.true_state))
+            f["smcc_human_truth"].append(human_truth)
+            f["smcc_robot"].append(robot_smcc)
             prob = v.estimator == "factor_graph" and full
             f["coverage_robot"].append(coverage(robot_b, step.true_state, statuses=("tracked",)) if prob else np.nan)
             f["nees_robot"].append(nees(robot_b, step.true_state) if prob else np.nan)

@@ -254,20 +254,29 @@ class RenderedView:
             self.stats["rays"] += len(rays)
             n_house = len(self._house_t)
             hit = (prim >= n_house) & (prim != _NO_HIT)
-            wanted, local = np.unique(obj[sel], return_inverse=True)
+            # only the wanted objects that some ray hits can be in view: the summed-area table (exact integer
+            # ray counts) is built for those alone, the rest of the pairs stay False
+            hit_obj = (prim[hit] - n_house) // 12
+            wanted = np.unique(obj[sel])
             remap = np.full(self._n_objects, -1)
-            remap[wanted] = np.arange(len(wanted))
+            present = np.intersect1d(wanted, hit_obj)
+            if not len(present):
+                continue
+            remap[present] = np.arange(len(present))
             ob = np.full(len(prim), -1)
-            ob[hit] = remap[(prim[hit] - n_house) // 12]
+            ob[hit] = remap[hit_obj]
             keep = np.flatnonzero(ob >= 0)
-            table = np.zeros((nz + 1, ny + 1, len(wanted)))
-            np.add.at(table, (keep // ny + 1, keep % ny + 1, ob[keep]), 1.0)
-            table = table.cumsum(axis=0).cumsum(axis=1)  # summed-area table per object
+            table = np.zeros((nz + 1, ny + 1, len(present)), dtype=np.int32)
+            np.add.at(table, (keep // ny + 1, keep % ny + 1, ob[keep]), 1)
+            table = table.cumsum(axis=0, dtype=np.int32).cumsum(axis=1, dtype=np.int32)  # summed-area table per object
             c0 = np.searchsorted(yaws, off - half_h)
             c1 = np.searchsorted(yaws, off + half_h, side="right")
             r0 = np.searchsorted(pit, pk - half_v)
             r1 = np.searchsorted(pit, pk + half_v, side="right")
+            local = remap[obj[sel]]
+            rows = local >= 0
+            cols, local = sel[rows], local[rows]
             cnt = (table[r1, c1][:, local] - table[r0, c1][:, local] - table[r1, c0][:, local]
                    + table[r0, c0][:, local])
-            out[:, sel] = cnt * scale >= self.params.min_pixels
+            out[:, cols] = cnt * scale >= self.params.min_pixels
         return out
