@@ -19,7 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-NAMES = ("sim", "perception", "factor_graph", "human", "long_run")
+NAMES = ("sim", "perception", "factor_graph", "human", "long_run", "pipeline")
 
 
 def _load_module(name: str):
@@ -90,6 +90,16 @@ def table(results: dict[str, dict]) -> str:
         add("same run: per-frame time, last 10 % / median slice",
             f"{lr['time_ratio_last_slice']:.2f} (median {lr['median_ms']['frame']:.0f} ms)",
             f"≤ {lr['targets']['time_ratio_last_slice']}", lr["meets_time_target"], "python benchmarks/bench_long_run.py")
+    pl = results.get("pipeline")
+    if pl:
+        ps = pl["per_sighting"]
+        add(f"probabilistic human inference per sighting, {pl['duration_s']:g} s ParentsAreOut (65 objects, 0.05 m grid)",
+            f"{ps['prob_median_ms']:.1f} ms ({ps['ratio']:.2f} × the deterministic baseline's "
+            f"{ps['det_median_ms']:.1f} ms, same run)", f"≤ {ps['target_prob_ms']:g} ms", ps["meets_target"],
+            "python benchmarks/bench_pipeline.py")
+        st = pl["stages_s"]
+        add(f"one {pl['duration_s']:g} s ParentsAreOut episode, both pipelines and the per-frame metrics "
+            "(stages in docs/profile.md)", f"{st['total']:.1f} s wall", "–", None, "python benchmarks/bench_pipeline.py")
     head = ["| what | median | target | met | command |", "|---|---|---|---|---|"]
     return "\n".join(head + rows)
 

@@ -853,6 +853,21 @@ class HumanBeliefInference(SightingPipeline):
             return f.mean.copy(), f.cov + np.eye(3) * sp2
         return seen, r_cov + np.eye(3) * sp2
 
+    def _new_places(self, fg: BeliefState, robot: BeliefState) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_new_place` of every object at once: means (M, 3) and covariances (M, 3, 3)."""
+        sp2 = self.params.perception_sigma_m**2
+        f_mean, f_cov = fg.positions(self.ids), fg.covariances(self.ids)
+        n_obs = np.array([fg[i].n_obs for i in self.ids])
+        r_cov = np.nan_to_num(robot.covariances(self.ids), nan=0.0)
+        seen = robot.positions(self.ids) + self._view_off  # where the person's latest view put each
+        d = f_mean - seen
+        S = f_cov + r_cov + np.eye(3)[None] * sp2
+        m2 = (d * np.linalg.solve(S, d[:, :, None])[:, :, 0]).sum(axis=1)
+        agree = (n_obs > 0) & (m2 <= 9.0)  # chi2(3) ~ 97 %
+        means = np.where(agree[:, None], f_mean, seen)
+        covs = np.where(agree[:, None, None], f_cov, r_cov) + np.eye(3)[None] * sp2
+        return means, covs
+
     def _current_modes(self) -> tuple[np.ndarray, np.ndarray]:
         """Per physical object: where the person believes it (the human estimator's estimate)."""
         fg = self.estimator.belief()
@@ -892,16 +907,17 @@ class HumanBeliefInference(SightingPipeline):
         robot = self.robot.belief()
         ps = self._p_seen_array()
         n = len(self.ids)
+        new_mean, new_cov = self._new_places(fg, robot)
+        mode_pos = mode.positions(self.ids)
+        same = np.isclose(self._slot_prev_mean, mode_pos).all(axis=1)  # np.allclose per slot
         comps: list[list[GaussianComponent]] = []
         for k in range(n):
             j = self._source[k]
-            if j >= 0 and self._moved[j] and not np.allclose(self._slot_prev_mean[k], mode[self.ids[k]].mean):
-                m, c = self._new_place(j, fg, robot)
+            if j >= 0 and self._moved[j] and not same[k]:
                 comps.append([GaussianComponent(1.0 - ps[j], self._slot_prev_mean[k], self._slot_prev_cov[k]),
-                              GaussianComponent(ps[j], m, c)])
+                              GaussianComponent(ps[j], new_mean[j], new_cov[j])])
             elif j >= 0:
-                m, c = self._new_place(j, fg, robot)
-                comps.append([GaussianComponent(1.0, mode[self.ids[k]].mean, c)])
+                comps.append([GaussianComponent(1.0, mode_pos[k], new_cov[j])])
             else:
                 comps.append([GaussianComponent(1.0, self._slot_prev_mean[k], self._slot_prev_cov[k])])
         # possibly-seen moved objects: an alternative for the nearest single-component slot of their class
@@ -909,7 +925,7 @@ class HumanBeliefInference(SightingPipeline):
         cand = [j for j in np.argsort(-ps) if self._moved[j] and self.params.w_min <= ps[j] <= 0.5
                 and j not in sources]
         for j in cand:
-            m, c = self._new_place(j, fg, robot)
+            m, c = new_mean[j], new_cov[j]
             slots = [k for k in range(n) if self.cls[k] == self.cls[j] and len(comps[k]) == 1]
             if not slots:
                 continue

@@ -191,6 +191,33 @@ class Renderer:
             scene.add_triangles(v, t)
         return scene
 
+    def _dynamic_scene(self, dv, dt) -> tuple:
+        """The scenes a view with moving geometry casts into: ``(static scene or None, dynamic-only scene)``."""
+        dyn = self._o3d.t.geometry.RaycastingScene(nthreads=self.params.nthreads)
+        dyn.add_triangles(dv, dt)
+        return (self._static_scene if len(self.static.triangles) else None, dyn)
+
+    def _cast(self, scene, rays) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cast ``rays`` into one scene, or into a (static, dynamic) pair taking the nearer hit per ray.
+
+        Returns geometry ids (static 0, dynamic 1 — or 0 when there is no static mesh; ``_INVALID`` where
+        nothing is hit), primitive ids (int64) and hit distances (float32, inf where nothing is hit).
+        """
+        nthreads = self.params.nthreads
+        if not isinstance(scene, tuple):
+            out = scene.cast_rays(rays, nthreads=nthreads)
+            return out["geometry_ids"].numpy(), out["primitive_ids"].numpy().astype(np.int64), out["t_hit"].numpy()
+        static, dyn = scene
+        d = dyn.cast_rays(rays, nthreads=nthreads)
+        d_gid, d_prim, d_t = d["geometry_ids"].numpy(), d["primitive_ids"].numpy().astype(np.int64), d["t_hit"].numpy()
+        if static is None:
+            return d_gid, d_prim, d_t
+        s = static.cast_rays(rays, nthreads=nthreads)
+        s_gid, s_prim, s_t = s["geometry_ids"].numpy(), s["primitive_ids"].numpy().astype(np.int64), s["t_hit"].numpy()
+        use_d = (d_gid != _INVALID) & ((s_gid == _INVALID) | (d_t < s_t))
+        gid = np.where(use_d, np.uint32(1), s_gid).astype(s_gid.dtype)
+        return gid, np.where(use_d, d_prim, s_prim), np.where(use_d, d_t, s_t)
+
     def _plan(self, camera: CameraIntrinsics) -> _CameraPlan:
         key = (camera, self.params.block_px)
         plan = self._plans.get(key)
@@ -228,7 +255,9 @@ class Renderer:
         if dynamic is not None and len(dynamic.triangles):
             dv = o3d.core.Tensor(np.ascontiguousarray(dynamic.vertices, dtype=np.float32))
             dt = o3d.core.Tensor(np.ascontiguousarray(dynamic.triangles, dtype=np.uint32))
-            scene = self._build([(dv, dt)])
+            # the moving geometry gets a scene (BVH) of its own, and each ray the nearer of its two hits: the
+            # static scene's BVH is built once, not again with the person in it for every view
+            scene = self._dynamic_scene(dv, dt)
             self._last_dynamic = (dynamic, scene)  # reused by cast_distances with the same dynamic mesh
             s_tri, s_inst, s_rgb = self._static_tables
             d_tri, d_inst, d_rgb = self._face_tables(dynamic)
@@ -256,17 +285,14 @@ class Renderer:
             rays[:, :3] = origin
             for a in range(3):
                 rays[:, 3 + a] = rx * R[a, 0] + ry * R[a, 1] + R[a, 2]
-            out = scene.cast_rays(o3d.core.Tensor(rays), nthreads=self.params.nthreads)
-            gid = out["geometry_ids"].numpy()
+            gid, prim, t_hit = self._cast(scene, o3d.core.Tensor(rays))
             miss = gid == _INVALID
-            prim = out["primitive_ids"].numpy().astype(np.int64)
             if len(geom_offset) > 1:
                 prim += geom_offset[np.where(miss, 0, gid)]
             prim[miss] = 0
             f = tri_face[prim]
             f[miss] = -1
             face[flat] = f
-            t_hit = out["t_hit"].numpy()
             t_hit[miss] = 0.0
             z[flat] = t_hit
 
@@ -352,7 +378,6 @@ class Renderer:
             scene = self._last_dynamic[1]
         elif dynamic is not None and len(dynamic.triangles):
             o3d = self._o3d
-            scene = self._build([(o3d.core.Tensor(np.ascontiguousarray(dynamic.vertices, dtype=np.float32)),
-                                  o3d.core.Tensor(np.ascontiguousarray(dynamic.triangles, dtype=np.uint32)))])
-        out = scene.cast_rays(self._o3d.core.Tensor(rays), nthreads=self.params.nthreads)
-        return out["t_hit"].numpy().astype(float)
+            scene = self._dynamic_scene(o3d.core.Tensor(np.ascontiguousarray(dynamic.vertices, dtype=np.float32)),
+                                        o3d.core.Tensor(np.ascontiguousarray(dynamic.triangles, dtype=np.uint32)))
+        return self._cast(scene, self._o3d.core.Tensor(rays))[2].astype(float)
