@@ -20,9 +20,11 @@ while they stand, people look at the furniture in front of them, and each
 hypothesis has its own pitch, drawn once (seeded) uniformly in
 ``stand_pitch_range_rad``.
 
-The counts per object over each hypothesis' window come from a per-object
-summed-area table of the rays, so a sample costs one ray cast and a few array
-operations whatever the number of hypotheses.
+A sample costs one ray cast, whatever the number of hypotheses: only the rays
+inside the angular box of some candidate object (its bounding box seen from
+the eye, plus half a ray step) are cast — the others cannot hit one — and each
+hypothesis' exact count of rays per object comes from testing the rays that hit
+a candidate against the hypothesis' window.
 """
 
 from __future__ import annotations
@@ -191,6 +193,8 @@ class RenderedView:
         self._key = key
         self._n_objects = len(positions)
         self._sized = np.any(sizes > 0, axis=1)
+        self._lo = positions - 0.5 * sizes  # the boxes' corners, for the rays that can reach them
+        self._hi = positions + 0.5 * sizes
         self.stats["scene_builds"] += 1
 
     # ------------------------------------------------------------------ views
@@ -204,6 +208,52 @@ class RenderedView:
         standing = speed < self.params.slow_speed_m_s
         return np.where(standing[None, :], np.asarray(hypothesis_pitch, dtype=float)[:, None],
                         self.params.walk_pitch_rad)
+
+    def _reachable(self, eye: np.ndarray, heading: float, yaws: np.ndarray, pitches: np.ndarray,
+                   objs: np.ndarray, step: float) -> np.ndarray:
+        """(len(pitches), len(yaws)): the rays of the grid that fall inside the angular box of one of ``objs``.
+
+        The yaw extent of an axis-aligned box seen from outside its footprint is spanned by its corners
+        (all yaws from inside it); its pitch extent runs from its bottom to its top seen at the nearest and
+        farthest horizontal distances of its footprint.  Half a ray step is added on every side.
+        """
+        lo, hi = self._lo[objs], self._hi[objs]
+        ex, ey, ez = (float(c) for c in eye)
+        cx = np.stack([lo[:, 0], hi[:, 0], hi[:, 0], lo[:, 0]], axis=1) - ex  # footprint corners (M, 4)
+        cy = np.stack([lo[:, 1], lo[:, 1], hi[:, 1], hi[:, 1]], axis=1) - ey
+        centre = np.arctan2(0.5 * (lo[:, 1] + hi[:, 1]) - ey, 0.5 * (lo[:, 0] + hi[:, 0]) - ex)
+        rel = np.angle(np.exp(1j * (np.arctan2(cy, cx) - centre[:, None])))  # corner bearings about the centre's
+        margin = 0.5 * step + 1e-4
+        y_lo = centre - heading + rel.min(axis=1) - margin
+        y_hi = y_lo + rel.max(axis=1) - rel.min(axis=1) + 2 * margin
+        inside = (lo[:, 0] <= ex) & (ex <= hi[:, 0]) & (lo[:, 1] <= ey) & (ey <= hi[:, 1])
+        dx = np.maximum(np.maximum(lo[:, 0] - ex, ex - hi[:, 0]), 0.0)
+        dy = np.maximum(np.maximum(lo[:, 1] - ey, ey - hi[:, 1]), 0.0)
+        h_near = np.hypot(dx, dy)
+        h_far = np.sqrt(cx**2 + cy**2).max(axis=1)
+        top, bottom = hi[:, 2] - ez, lo[:, 2] - ez
+        p_hi = np.where(top > 0, np.arctan2(top, h_near), np.arctan2(top, h_far)) + margin
+        p_lo = np.where(bottom < 0, np.arctan2(bottom, h_near), np.arctan2(bottom, h_far)) - margin
+        # each box a rectangle of grid cells (its yaw interval once per turn the grid spans), painted into a
+        # 2-D difference array
+        ny, nz = len(yaws), len(pitches)
+        r0 = np.searchsorted(pitches, p_lo)
+        r1 = np.searchsorted(pitches, p_hi, side="right")
+        turns = np.arange(math.floor((yaws[0] - float(y_hi.max())) / (2 * math.pi)),
+                          math.ceil((yaws[-1] - float(y_lo.min())) / (2 * math.pi)) + 1) * 2 * math.pi
+        lo_t = np.where(inside[:, None], yaws[0], y_lo[:, None] + turns[None, :])
+        hi_t = np.where(inside[:, None], yaws[-1], y_hi[:, None] + turns[None, :])
+        c0 = np.searchsorted(yaws, lo_t)
+        c1 = np.searchsorted(yaws, hi_t, side="right")
+        r0, r1 = np.broadcast_to(r0[:, None], c0.shape), np.broadcast_to(r1[:, None], c0.shape)
+        ok = (r0 < r1) & (c0 < c1)
+        r0, r1, c0, c1 = r0[ok], r1[ok], c0[ok], c1[ok]
+        paint = np.zeros((nz + 1, ny + 1), dtype=np.int32)
+        np.add.at(paint, (r0, c0), 1)
+        np.add.at(paint, (r0, c1), -1)
+        np.add.at(paint, (r1, c0), -1)
+        np.add.at(paint, (r1, c1), 1)
+        return paint.cumsum(axis=0).cumsum(axis=1)[:nz, :ny] > 0
 
     def views(self, eyes: np.ndarray, headings: np.ndarray, offsets: np.ndarray, pitches: np.ndarray,
               pose: np.ndarray, obj: np.ndarray) -> np.ndarray:
@@ -245,19 +295,24 @@ class RenderedView:
             p0, p1 = max(float(pk.min()) - half_v, -math.pi / 2 + 1e-3), min(float(pk.max()) + half_v, math.pi / 2 - 1e-3)
             ny, nz = int(math.ceil((y1 - y0) / d)) + 1, int(math.ceil((p1 - p0) / d)) + 1
             yaws, pit = np.linspace(y0, y1, ny), np.linspace(p0, p1, nz)
-            Y, P = np.meshgrid(yaws + float(headings[i]), pit)
+            wanted = np.unique(obj[sel])
+            # only the rays inside some wanted object's angular box can hit it; the others are not cast
+            cast = self._reachable(eyes[i], float(headings[i]), yaws, pit, wanted, d).ravel()
+            prim = np.full(ny * nz, _NO_HIT, dtype=np.int64)
+            if not cast.any():
+                continue
+            idx = np.flatnonzero(cast)
+            Y, P = (yaws + float(headings[i]))[idx % ny], pit[idx // ny]
             cp = np.cos(P)
-            dirs = np.stack([cp * np.cos(Y), cp * np.sin(Y), np.sin(P)], axis=-1).reshape(-1, 3)
+            dirs = np.stack([cp * np.cos(Y), cp * np.sin(Y), np.sin(P)], axis=-1)
             rays = np.concatenate([np.broadcast_to(eyes[i], dirs.shape), dirs], axis=1).astype(np.float32)
-            prim = self._scene.cast_rays(o3d.core.Tensor(rays))["primitive_ids"].numpy().astype(np.int64)
+            prim[idx] = self._scene.cast_rays(o3d.core.Tensor(rays))["primitive_ids"].numpy()
             self.stats["samples_rendered"] += 1
             self.stats["rays"] += len(rays)
             n_house = len(self._house_t)
             hit = (prim >= n_house) & (prim != _NO_HIT)
-            # only the wanted objects that some ray hits can be in view: the summed-area table (exact integer
-            # ray counts) is built for those alone, the rest of the pairs stay False
+            # only the wanted objects that some ray hits can be in view; the rest of the pairs stay False
             hit_obj = (prim[hit] - n_house) // 12
-            wanted = np.unique(obj[sel])
             remap = np.full(self._n_objects, -1)
             present = np.intersect1d(wanted, hit_obj)
             if not len(present):
@@ -266,17 +321,19 @@ class RenderedView:
             ob = np.full(len(prim), -1)
             ob[hit] = remap[hit_obj]
             keep = np.flatnonzero(ob >= 0)
-            table = np.zeros((nz + 1, ny + 1, len(present)), dtype=np.int32)
-            np.add.at(table, (keep // ny + 1, keep % ny + 1, ob[keep]), 1)
-            table = table.cumsum(axis=0, dtype=np.int32).cumsum(axis=1, dtype=np.int32)  # summed-area table per object
+            keep = keep[np.argsort(ob[keep], kind="stable")]  # the rays on wanted objects, grouped by object
+            rr, cc = keep // ny, keep % ny
+            # each hypothesis' window: rows r0 <= r < r1, columns c0 <= c < c1 of the ray grid
             c0 = np.searchsorted(yaws, off - half_h)
             c1 = np.searchsorted(yaws, off + half_h, side="right")
             r0 = np.searchsorted(pit, pk - half_v)
             r1 = np.searchsorted(pit, pk + half_v, side="right")
+            inside = ((rr[None, :] >= r0[:, None]) & (rr[None, :] < r1[:, None])
+                      & (cc[None, :] >= c0[:, None]) & (cc[None, :] < c1[:, None]))  # (K, rays)
+            starts = np.flatnonzero(np.r_[True, ob[keep][1:] != ob[keep][:-1]])
+            counts = np.add.reduceat(inside.astype(np.int32), starts, axis=1)  # (K, present): exact ray counts
             local = remap[obj[sel]]
             rows = local >= 0
             cols, local = sel[rows], local[rows]
-            cnt = (table[r1, c1][:, local] - table[r0, c1][:, local] - table[r1, c0][:, local]
-                   + table[r0, c0][:, local])
-            out[:, cols] = cnt * scale >= self.params.min_pixels
+            out[:, cols] = counts[:, local] * scale >= self.params.min_pixels
         return out
