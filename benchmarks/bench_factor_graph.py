@@ -2,14 +2,16 @@
 
 Targets:
 
-* median per-frame ``update`` with 100 objects and about 10 detections: <= 10 ms;
-* the same with 1,000 objects: <= 30 ms;
+* median per-frame ``update`` with 100 objects and about 10 detections: <= 4 ms;
+* the same with 1,000 objects: <= 15 ms;
 * a 1-hour CleanUp-like stream at 10 Hz (36,000 frames; objects keep being
   relocated; observations from :class:`~tmm_prob.estimators.synthetic.SyntheticCamera`,
   no mesh rendering): resident memory grows < 20 % between minute 5 and
   minute 60, and the per-frame time does not trend upward.
 
-Only ``est.update`` is timed (observation generation is not).  The stream
+Only ``est.update`` is timed (observation generation is not); the covariance queries that follow
+an update — one object's ``covariance`` (a random object, on frames with detections) and, every 10th
+frame, the whole ``belief()`` with every marginal — are timed separately.  The stream
 also reports how often a detection was resolved to the object that caused
 it (identity accuracy, from the generator's ``source_id``, which the
 estimator never reads).
@@ -39,8 +41,8 @@ from tmm_prob.belief import BeliefState  # noqa: E402
 from tmm_prob.estimators.factor_graph import FactorGraphEstimator, FactorGraphParams  # noqa: E402
 from tmm_prob.estimators.synthetic import SyntheticCamera, SyntheticSensorParams, look_at  # noqa: E402
 
-TARGET_100_MS = 10.0
-TARGET_1000_MS = 30.0
+TARGET_100_MS = 4.0
+TARGET_1000_MS = 15.0
 TARGET_RSS_GROWTH = 0.20
 
 
@@ -83,13 +85,24 @@ def time_updates(n_objects: int, n_frames: int, seed: int) -> dict:
     cam = SyntheticCamera(sensor, classes, rng, ids)
     est = FactorGraphEstimator(FactorGraphParams())
     est.initialize(BeliefState.from_arrays(ids, classes, pos, np.tile(np.eye(3) * 0.05**2, (n_objects, 1, 1))))
-    times, n_det = [], []
+    times, n_det, cov_one, cov_all = [], [], [], []
     for f in range(n_frames):
         obs, sv = cam.observe(pos, camera_path(f, extent, rng), 0.1 * f)
         t0 = time.perf_counter()
         est.update(obs, 0.1 * f, sv)
         times.append(time.perf_counter() - t0)
         n_det.append(len(obs))
+        # covariance queries, timed apart from the update (the update leaves the marginals stale; a query
+        # recomputes what it needs): one object just detected, and every 10th frame the whole belief
+        if obs:
+            oid = ids[int(rng.integers(n_objects))]
+            t0 = time.perf_counter()
+            est.covariance(oid)
+            cov_one.append(time.perf_counter() - t0)
+        if f % 10 == 5:
+            t0 = time.perf_counter()
+            est.belief()
+            cov_all.append(time.perf_counter() - t0)
     ms = np.array(times) * 1e3
     return {
         "objects": n_objects,
@@ -99,6 +112,8 @@ def time_updates(n_objects: int, n_frames: int, seed: int) -> dict:
         "median_detections": float(np.median(n_det)),
         "mean_detections": float(np.mean(n_det)),
         "marginal_queries_per_frame": est.stats["marginal_queries"] / n_frames,
+        "covariance_one_median_ms": float(np.median(cov_one) * 1e3) if cov_one else float("nan"),
+        "belief_all_median_ms": float(np.median(cov_all) * 1e3) if cov_all else float("nan"),
     }
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-NAMES = ("sim", "perception", "factor_graph", "human", "long_run", "pipeline")
+NAMES = ("sim", "perception", "factor_graph", "human", "long_run", "pipeline", "learned")
 
 
 def _load_module(name: str):
@@ -61,6 +61,12 @@ def table(results: dict[str, dict]) -> str:
         add("factor graph update, 1,000 objects", f"{f['update_1000']['median_ms']:.2f} ms",
             f"≤ {t['median_ms_1000']:g} ms", f["update_1000"]["median_ms"] <= t["median_ms_1000"],
             "python benchmarks/bench_factor_graph.py")
+        for n in ("100", "1000"):
+            u = f[f"update_{n}"]
+            if "belief_all_median_ms" in u:
+                add(f"factor graph covariance queries after an update, {int(n):,} objects: one object / whole belief",
+                    f"{u['covariance_one_median_ms']:.2f} ms / {u['belief_all_median_ms']:.1f} ms", "–", None,
+                    "python benchmarks/bench_factor_graph.py")
         st = f["stream"]
         add(f"1-hour CleanUp-like stream ({st['frames']} frames): RSS growth minute 5 → end",
             f"{100 * st['rss_growth']:+.1f} % ({st['rss_checkpoint_mb']:.0f} → {st['rss_end_mb']:.0f} MB)",
@@ -100,6 +106,15 @@ def table(results: dict[str, dict]) -> str:
         st = pl["stages_s"]
         add(f"one {pl['duration_s']:g} s ParentsAreOut episode, both pipelines and the per-frame metrics "
             "(stages in docs/profile.md)", f"{st['total']:.1f} s wall", "–", None, "python benchmarks/bench_pipeline.py")
+    le = results.get("learned")
+    if le and not le.get("skipped"):
+        w, hgt = le["image"]
+        for dev, d in le["devices"].items():
+            m = d["median_ms"]
+            parts = ", ".join(f"{k} {m[k]:.0f} ms" for k in ("detector", "segmenter", "pose") if m.get(k) is not None)
+            add(f"learned perception (OWLv2 + SAM2 + ViTPose; {le['models']} models), one {w}×{hgt} frame, {dev}",
+                f"{m['perceive']:.0f} ms = {d['frames_per_s']:.2f} frames/s ({parts})", "–", None,
+                "python benchmarks/bench_learned.py")
     head = ["| what | median | target | met | command |", "|---|---|---|---|---|"]
     return "\n".join(head + rows)
 

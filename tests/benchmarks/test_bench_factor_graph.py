@@ -19,6 +19,8 @@ def test_bench_factor_graph_quick(tmp_path):
     assert r["quick"] is True
     for key in ("update_100", "update_1000"):
         assert r[key]["median_ms"] > 0 and r[key]["median_detections"] >= 3
+        # the queries are timed apart from the update; the whole belief costs at least one object's query
+        assert 0 < r[key]["covariance_one_median_ms"] <= r[key]["belief_all_median_ms"]
     s = r["stream"]
     assert s["frames"] == 300 and s["rss_end_mb"] > 0
     assert s["max_window_factors"] <= 2000  # the window bounds the graph
