@@ -53,3 +53,14 @@ def rng() -> np.random.Generator:
 @pytest.fixture
 def belief_factory():
     return make_belief
+
+
+@pytest.fixture(scope="session")
+def tiny_learned_models(tmp_path_factory):
+    """A folder with tiny random OWLv2, SAM2 and ViTPose models (``owlv2/``, ``sam2/``, ``vitpose/``), saved with
+    their processors as a user's weights would be; built once per session.  Skips without torch/transformers."""
+    pytest.importorskip("torch")
+    pytest.importorskip("transformers")
+    from tmm_prob.perception.learned.tiny import save_tiny_models
+
+    return save_tiny_models(tmp_path_factory.mktemp("learned_models"))

@@ -107,10 +107,13 @@ def test_config_and_variant_validation():
     assert len(ablation_variants()) == 2 * 2 * 3 * 2
 
 
-def test_learned_perception_is_a_clear_error():
+def test_learned_perception_without_weights_is_a_clear_error(tmp_path, monkeypatch):
     from tmm_prob.experiments import make_perception
+    from tmm_prob.perception import ModelWeightsError
 
-    with pytest.raises(ValidationError, match="learned"):
+    monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path))  # an empty cache: the default model ids are not there
+    with pytest.raises(ModelWeightsError, match="perception 'learned': the OWLv2 detector model "
+                                                "'google/owlv2-base-patch16-ensemble' is not on this machine"):
         make_perception("learned", 0)
 
 

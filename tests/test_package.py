@@ -83,7 +83,23 @@ def test_import_is_light():
     code = (
         "import sys, tmm_prob, tmm_prob.estimators, tmm_prob.world, tmm_prob.metrics;"
         "import tmm_prob.sim, tmm_prob.perception, tmm_prob.human, tmm_prob.assist;"
+        "import tmm_prob.perception.learned, tmm_prob.perception.learned.networks, tmm_prob.perception.learned.tiny;"
         f"print([m for m in {HEAVY!r} if m in sys.modules])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_learned_perception_loads_torch_only_with_its_networks():
+    """The learned back end's parameters, box geometry and weight look-up (what the CLI and the experiments use
+    before any network is built) import none of torch, transformers or the Hugging Face hub client."""
+    code = (
+        "import sys, tempfile;"
+        "from tmm_prob.perception.learned import LearnedModels, LearnedParams, resolve_model, nms_per_class;"
+        "from tmm_prob.experiments import RunConfig, make_jobs, Variant;"
+        "RunConfig(learned_models=LearnedModels(), learned_params=LearnedParams());"
+        "LearnedModels(segmenter='none').spec('segmenter');"
+        f"print([m for m in {HEAVY + ('huggingface_hub', 'tokenizers', 'safetensors', 'PIL')!r} if m in sys.modules])"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout

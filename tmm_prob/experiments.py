@@ -70,6 +70,8 @@ __all__ = [
     "save_rows",
     "load_rows",
     "make_perception",
+    "check_perception",
+    "LEARNED",
     "make_robot_estimator",
     "make_human_pipeline",
     "person_model",
@@ -85,6 +87,8 @@ TRAJECTORY_MODES = ("astar", "ground_truth", "none")
 #: (:meth:`~tmm_prob.perception.NoiseModelParams.from_spec`, e.g. ``noise_model:paper_like@s=2``).
 PERCEPTION_CHOICES = ("ground_truth", "noise_model", "noise_model:clean", "noise_model:paper_like",
                       "noise_model:cluttered", "noise_model:hard", "learned")
+#: The perception spec of the learned back end (OWLv2 + SAM2 + ViTPose; needs model weights).
+LEARNED = "learned"
 RESULT_FORMAT_VERSION = 1
 #: Manifest kinds that hold a result: a bare result folder and a report folder (a result plus its report).
 RESULT_KINDS = ("result", "report")
@@ -164,6 +168,12 @@ class RunConfig:
         Monte Carlo samples of the expected SMCC.
     checkpoints : int
         Evenly spaced instants at which beliefs are kept (for active assistance).
+    learned_models : LearnedModels or None
+        Where the ``learned`` back end's weights are (:class:`~tmm_prob.perception.learned.LearnedModels`;
+        None: the default model ids).  A dict is converted.
+    learned_params : LearnedParams or None
+        The ``learned`` back end's thresholds and settings (None: the paper's).  A dict is converted.
+        Both are left out of :meth:`to_dict` when None, so a config without them keeps its old hash.
     """
 
     scenario: str = "ParentsAreOut"
@@ -175,9 +185,18 @@ class RunConfig:
     curve_every: int = 1
     expected_smcc_samples: int = 64
     checkpoints: int = 6
+    learned_models: Any = None
+    learned_params: Any = None
 
     def __post_init__(self) -> None:
         check_int(self.seed, "seed")
+        if self.learned_models is not None or self.learned_params is not None:
+            from .perception.learned import LearnedModels, LearnedParams
+
+            for name, cls in (("learned_models", LearnedModels), ("learned_params", LearnedParams)):
+                value = getattr(self, name)
+                if value is not None:
+                    object.__setattr__(self, name, cls.from_dict(value))
         if self.duration_s is not None and not (np.isfinite(self.duration_s) and self.duration_s > 0):
             raise ValidationError(f"duration_s must be > 0, got {self.duration_s!r}")
         if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -186,7 +205,11 @@ class RunConfig:
             check_int(getattr(self, name), name, 1)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        d = asdict(self)
+        for name in ("learned_models", "learned_params"):
+            if d[name] is None:
+                del d[name]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RunConfig:
@@ -475,8 +498,14 @@ def _derived_seed(seed: int, label: str) -> np.random.SeedSequence:
     return np.random.SeedSequence([int(seed), zlib.crc32(label.encode())])
 
 
-def make_perception(spec: str, seed: int):
-    """A perception back end from its spec (``ground_truth``, ``noise_model:<preset>``, ``learned``)."""
+def make_perception(spec: str, seed: int, learned_models: Any = None, learned_params: Any = None):
+    """A perception back end from its spec (``ground_truth``, ``noise_model:<preset>``, ``learned``).
+
+    ``learned`` loads OWLv2, SAM2 and ViTPose from ``learned_models`` (a
+    :class:`~tmm_prob.perception.learned.LearnedModels`; None: the default model ids) with
+    ``learned_params``; weights that are not on this machine are a one-line
+    :class:`~tmm_prob.perception.learned.ModelWeightsError` naming the model and how to obtain it.
+    """
     from .perception import GroundTruthPerception, NoiseModelPerception
 
     spec = _normalise_perception(spec, "perception")
@@ -485,10 +514,23 @@ def make_perception(spec: str, seed: int):
     if spec.startswith("noise_model:"):
         preset = spec.split(":", 1)[1]
         return NoiseModelPerception(preset, rng=np.random.default_rng(_derived_seed(seed, spec)))
-    raise ValidationError(
-        "perception 'learned' (OWLv2 + SAM2 + a pose network) needs model weights that this installation "
-        "does not have; use ground_truth or noise_model:<preset>"
-    )
+    from .perception.learned import LearnedPerception
+
+    return LearnedPerception(learned_models, learned_params)
+
+
+def check_perception(config: RunConfig, variants: Sequence[Variant]) -> None:
+    """Refuse, before any work, variants whose ``learned`` back end has no weights on this machine.
+
+    Raises
+    ------
+    ModelWeightsError
+        One line naming the missing model and how to obtain it (nothing is loaded; no torch import).
+    """
+    if any(LEARNED in (v.detection, v.pose) for v in variants):
+        from .perception.learned import LearnedModels, resolve_models
+
+        resolve_models(config.learned_models or LearnedModels())
 
 
 def make_robot_estimator(kind: str):
@@ -629,6 +671,7 @@ def run_variants(
     variants = list(dict.fromkeys(variants))
     if not variants:
         raise ValidationError("variants must not be empty")
+    check_perception(config, variants)
     t_start = time.perf_counter()
     if episode is None:
         stream = iter_episode(config.scenario, config.seed, config.household, config.duration_s, config.rate_hz)
@@ -651,7 +694,8 @@ def run_variants(
     min_pixels = int(stream.config.get("params", {}).get("min_object_pixels", 20))
 
     # shared components ------------------------------------------------------
-    perceptions = {spec: make_perception(spec, config.seed) for v in variants for spec in (v.detection, v.pose)}
+    perceptions = {spec: make_perception(spec, config.seed, config.learned_models, config.learned_params)
+                   for v in variants for spec in (v.detection, v.pose)}
     robots = {(v.estimator, v.detection): None for v in variants}
     for key in robots:
         est = make_robot_estimator(key[0])
@@ -834,7 +878,8 @@ def run_comparison(config: RunConfig, perception: str = "ground_truth", pose: st
 # --------------------------------------------------------------------------------------------
 # Sweeps and ablations
 # --------------------------------------------------------------------------------------------
-#: The ablation axes that this installation can run (``learned`` needs model weights; see make_perception).
+#: The default ablation axes; ``learned`` is a further value of both where its weights are on this machine
+#: (``RunConfig.learned_models``; see make_perception).
 ABLATION_DETECTION = ("ground_truth", "noise_model:paper_like")
 ABLATION_POSE = ("ground_truth", "noise_model:paper_like")
 
@@ -878,6 +923,7 @@ def make_jobs(
     """
     from .io import config_hash
 
+    check_perception(base, variants)
     jobs = []
     for sc in scenarios or [base.scenario]:
         for hh in households or [base.household]:

@@ -1,8 +1,11 @@
 """``tmm-prob ablation``: the paper's ablation — detection × pose × trajectory, both estimators, mean ± std over seeds.
 
 Every combination runs on the same simulated episode per seed (one
-simulation feeds all variants).  ``learned`` detection or pose needs model
-weights this installation does not have; asking for it is a clear error.
+simulation feeds all variants).  ``learned`` (OWLv2 + SAM2 + ViTPose) is a
+further value of --detection and --pose; it needs the models' weights on this
+machine (--model-dir DIR with owlv2/, sam2/ and vitpose/, or the per-model
+options), and without them the command refuses, before any work, with one
+line naming the missing model and how to obtain it.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from ..experiments import (
 )
 from ..io import write_text_atomic
 from ..report import ablation_table, markdown_table
-from .common import add_episode_args, check_sweep_out, config_from_args, parse_seeds, run_jobs
+from .common import add_episode_args, add_learned_args, check_sweep_out, config_from_args, parse_seeds, run_jobs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,6 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, metavar="DIR",
                    help="folder for summary.csv/.parquet/.json, table.md and rows/ (one record per seed; a re-run resumes)")
     p.add_argument("--force", action="store_true", help="rerun seeds that an earlier run into --out finished")
+    add_learned_args(p)
     p.set_defaults(func=run)
 
 

@@ -7,7 +7,7 @@ import functools
 import sys
 from typing import Any
 
-from ..experiments import ESTIMATORS, PERCEPTION_CHOICES, TRAJECTORY_MODES, RunConfig
+from ..experiments import ESTIMATORS, LEARNED, PERCEPTION_CHOICES, TRAJECTORY_MODES, RunConfig
 
 SCENARIOS = ("ParentsAreOut", "StaticWalkthrough", "CleanUp")
 
@@ -25,13 +25,71 @@ def add_episode_args(p: argparse.ArgumentParser, seed: bool = True) -> None:
 
 
 def add_pipeline_args(p: argparse.ArgumentParser) -> None:
-    """--perception, --pose, --trajectory."""
+    """--perception, --pose, --trajectory, and the learned back end's model options."""
     p.add_argument("--perception", default="ground_truth", choices=PERCEPTION_CHOICES,
                    help="object detection back end (default ground_truth)")
     p.add_argument("--pose", default=None, choices=PERCEPTION_CHOICES,
                    help="person-pose back end (default: the --perception back end)")
     p.add_argument("--trajectory", default="astar", choices=TRAJECTORY_MODES,
                    help="human trajectory between sightings (default astar)")
+    add_learned_args(p)
+
+
+#: LearnedModels fields and the flags that set them.
+_LEARNED_FLAGS = {"model_dir": "--model-dir", "detector": "--detector-model", "segmenter": "--segmenter-model",
+                  "pose": "--pose-model", "device": "--device"}
+
+
+def add_learned_args(p: argparse.ArgumentParser) -> None:
+    """--model-dir, --detector-model, --segmenter-model, --pose-model, --device (the ``learned`` back end)."""
+    g = p.add_argument_group(
+        "learned perception (OWLv2 + SAM2 + ViTPose)",
+        "where the weights of the 'learned' back end are: a Hugging Face model id already in the local cache "
+        "(HF_HOME), or a folder written by save_pretrained / `hf download ID --local-dir DIR`; nothing is downloaded")
+    g.add_argument("--model-dir", metavar="DIR", help="a folder with owlv2/, sam2/ and vitpose/ sub-folders")
+    g.add_argument("--detector-model", metavar="ID|DIR",
+                   help="OWLv2 weights (default DIR/owlv2, else google/owlv2-base-patch16-ensemble)")
+    g.add_argument("--segmenter-model", metavar="ID|DIR",
+                   help="SAM2 weights, or 'none' for box masks (default DIR/sam2, else facebook/sam2.1-hiera-tiny)")
+    g.add_argument("--pose-model", metavar="ID|DIR",
+                   help="ViTPose weights, COCO-17 (default DIR/vitpose, else usyd-community/vitpose-base-simple)")
+    g.add_argument("--device", default="auto", help="auto (cuda, else mps, else cpu; default), cpu, cuda or mps")
+
+
+def _learned_requested(args: argparse.Namespace) -> bool:
+    specs: list = []
+    for name in ("perception", "pose", "detection"):
+        value = getattr(args, name, None)
+        specs.extend(value if isinstance(value, list) else [value])
+    return LEARNED in specs
+
+
+def learned_models_from_args(args: argparse.Namespace):
+    """The :class:`~tmm_prob.perception.learned.LearnedModels` of the arguments when a ``learned`` back end is
+    asked for (else None); model options without one are refused."""
+    from ..errors import ValidationError
+
+    dests = {"model_dir": "model_dir", "detector": "detector_model", "segmenter": "segmenter_model",
+             "pose": "pose_model"}
+    given = {field: getattr(args, dest) for field, dest in dests.items() if getattr(args, dest, None) is not None}
+    device = getattr(args, "device", "auto")
+    if not _learned_requested(args):
+        if given or device != "auto":
+            flags = [_LEARNED_FLAGS[k] for k in given] + (["--device"] if device != "auto" else [])
+            raise ValidationError(f"{', '.join(flags)} {'is' if len(flags) == 1 else 'are'} for the learned back end "
+                                  "only: add --perception learned or --pose learned (ablation: --detection/--pose "
+                                  "... learned)")
+        return None
+    from ..perception.learned import LearnedModels
+
+    try:
+        return LearnedModels(device=device, **given)
+    except ValidationError as exc:
+        msg = str(exc)
+        for name, flag in _LEARNED_FLAGS.items():
+            if msg.startswith(name + " "):
+                msg = flag + msg[len(name):]
+        raise ValidationError(msg) from None
 
 
 #: RunConfig fields and the flags that set them (so that errors name the flag the user typed).
@@ -47,6 +105,7 @@ def config_from_args(args: argparse.Namespace, seed: int | None = None) -> RunCo
 
     for hh in getattr(args, "households", None) or [args.household]:
         load_household(hh)
+    learned_models = learned_models_from_args(args)
     try:
         return RunConfig(
             scenario=args.scenario,
@@ -55,6 +114,7 @@ def config_from_args(args: argparse.Namespace, seed: int | None = None) -> RunCo
             duration_s=args.duration,
             rate_hz=args.rate,
             metrics_every=args.metrics_every,
+            learned_models=learned_models,
         )
     except ValidationError as exc:
         msg = str(exc)
@@ -129,5 +189,6 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-__all__ = ["ESTIMATORS", "SCENARIOS", "add_episode_args", "add_output_args", "add_pipeline_args", "check_out",
-           "check_sweep_out", "config_from_args", "progress_bar", "parse_seeds", "run_jobs"]
+__all__ = ["ESTIMATORS", "SCENARIOS", "add_episode_args", "add_learned_args", "add_output_args", "add_pipeline_args",
+           "check_out", "check_sweep_out", "config_from_args", "learned_models_from_args", "progress_bar",
+           "parse_seeds", "run_jobs"]

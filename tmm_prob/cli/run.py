@@ -13,7 +13,15 @@ import argparse
 from ..errors import ValidationError
 from ..experiments import ESTIMATORS, RESULT_KINDS, RunConfig, Variant, run_variants
 from ..report import markdown_table, summary_table, write_report
-from .common import add_episode_args, add_output_args, add_pipeline_args, check_out, config_from_args, progress_bar
+from .common import (
+    add_episode_args,
+    add_output_args,
+    add_pipeline_args,
+    check_out,
+    config_from_args,
+    learned_models_from_args,
+    progress_bar,
+)
 
 #: The options that --episode replaces: (option, args attribute, field of the episode's config).
 EPISODE_OPTIONS = (("--scenario", "scenario", "scenario"), ("--seed", "seed", "seed"),
@@ -73,7 +81,7 @@ def _read_episode(args: argparse.Namespace):
                                   "--episode replaces --scenario, --seed, --household, --duration and --rate")
     config = RunConfig(scenario=header["scenario"], seed=int(header["seed"]), household=str(header["household"]),
                        duration_s=float(header["duration_s"]), rate_hz=float(header["rate_hz"]),
-                       metrics_every=args.metrics_every)
+                       metrics_every=args.metrics_every, learned_models=learned_models_from_args(args))
     return config, lambda: load_episode(args.episode, agents=("robot",))
 
 

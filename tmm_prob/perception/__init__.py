@@ -6,7 +6,10 @@ back ends behind it:
 * :class:`GroundTruthPerception` — the simulator's instance masks and depth,
   still through the mask + depth -> 3-D projection (partial-view error present);
 * :class:`NoiseModelPerception` — ground truth plus misses, false positives,
-  class confusion, depth and keypoint noise (presets ``clean``, ``paper_like``, ``hard``).
+  class confusion, depth and keypoint noise (presets ``clean``, ``paper_like``, ``hard``);
+* :class:`~tmm_prob.perception.learned.LearnedPerception` — OWLv2 detection, SAM2 masks,
+  depth-confirmed people and ViTPose keypoints from real weights (:mod:`tmm_prob.perception.learned`;
+  torch and transformers are imported only when its networks are loaded).
 
 Shared building blocks a learned back end reuses (it subclasses
 :class:`PerceptionBase` and implements ``_perceive_frame``): :func:`locate_detections`
@@ -14,7 +17,7 @@ Shared building blocks a learned back end reuses (it subclasses
 (mask + depth -> robust 3-D centroid with covariance),
 :func:`propagate_to_world` (first-order pose-covariance propagation) and
 :func:`sighting_from_keypoints` (2-D keypoints + depth -> position and gaze).
-Only numpy and scipy are imported.
+Only numpy and scipy are imported (torch and transformers by the learned back end, when it loads its networks).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from .camera import (
     transform_points,
 )
 from .ground_truth import GroundTruthParams, GroundTruthPerception, InstanceRegion, instance_regions
+from .learned import LearnedModels, LearnedParams, LearnedPerception, ModelWeightsError
 from .noise_model import (
     DEFAULT_CONFUSION_GROUPS,
     PRESETS,
@@ -91,4 +95,8 @@ __all__ = [
     "DetectionRecord",
     "DEFAULT_CONFUSION_GROUPS",
     "PRESETS",
+    "LearnedPerception",
+    "LearnedParams",
+    "LearnedModels",
+    "ModelWeightsError",
 ]
