@@ -81,6 +81,14 @@ def test_run_bag_refuses_bad_input_before_the_work(episode_dir, tmp_path, capsys
     assert main(["run-bag", str(kit / "bag"), "--map", str(tmp_path / "bad.yaml"), "--initial",
                  str(kit / "initial.json"), "--out", str(tmp_path / "r3")]) == 1
     assert capsys.readouterr().err.count("\n") == 1
+    # the learned back end's options: refused without it, and missing weights are one line before the work
+    assert main(base + ["--model-dir", str(tmp_path), "--out", str(tmp_path / "r4")]) == 1
+    assert "--model-dir" in capsys.readouterr().err
+    assert main(base + ["--perception", "learned", "--model-dir", str(tmp_path / "no_weights"),
+                        "--out", str(tmp_path / "r5")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "no_weights" in err and err.count("\n") == 0
+    assert not (tmp_path / "r5").exists()
     # exporting into the same folder again needs --overwrite
     assert main(["export-bag", str(episode_dir), "--out", str(kit)]) == 1
     assert "--overwrite" in capsys.readouterr().err

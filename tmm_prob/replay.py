@@ -18,6 +18,7 @@ import io
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable
+from typing import Any
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -103,6 +104,7 @@ def run_frames(
     source: dict | None = None,
     progress: Callable[[Iterable], Iterable] | None = None,
     stats: Counter | None = None,
+    learned_models: Any = None,
 ) -> StreamResult:
     """Run perception, the robot estimator and the human-belief inference over ``frames``.
 
@@ -128,8 +130,11 @@ def run_frames(
         Where the frames came from, stored in the result's config.
     stats : Counter, optional
         The source's own counters (e.g. the bag reader's skipped frames), merged into the result's.
+    learned_models : LearnedModels, optional
+        Where the ``learned`` back end's weights are (:class:`~tmm_prob.perception.learned.LearnedModels`;
+        None: the default model ids in the Hugging Face cache).
     """
-    from .experiments import ESTIMATORS, make_human_pipeline, make_perception, make_robot_estimator
+    from .experiments import ESTIMATORS, LEARNED, make_human_pipeline, make_perception, make_robot_estimator
 
     if not isinstance(initial, BeliefState):
         raise InputTypeError(f"initial must be a BeliefState, got {type(initial).__name__}")
@@ -144,13 +149,15 @@ def run_frames(
                               f"got {trajectory!r}")
     check_positive(checkpoint_every_s, "checkpoint_every_s")
     pose = pose or perception
-    perceptions = {spec: make_perception(spec, seed) for spec in {perception, pose}}
+    perceptions = {spec: make_perception(spec, seed, learned_models) for spec in {perception, pose}}
     robot = make_robot_estimator(estimator)
     robot.initialize(initial)
     human = None
     config = {"estimator": estimator, "perception": perception, "pose": pose, "trajectory": trajectory,
               "checkpoint_every_s": float(checkpoint_every_s), "seed": int(seed), "min_pixels": int(min_pixels),
               "source": source or {}}
+    if learned_models is not None and LEARNED in (perception, pose):
+        config["learned_models"] = learned_models.to_dict()
     out = {c: [] for c in _COLUMNS}
     checkpoints: list[dict] = []
     next_cp = None

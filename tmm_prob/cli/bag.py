@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import ValidationError
-from .common import progress_bar
+from .common import add_learned_args, learned_models_from_args, progress_bar
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -38,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="keep both beliefs every S seconds of bag time (default 5)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (written when complete)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty --out folder")
+    add_learned_args(p)
     p.set_defaults(func=run_bag)
 
     q = sub.add_parser("export-bag", help="write a simulated episode as a ROS 2 bag with its map and β_initial",
@@ -87,6 +88,7 @@ def run_bag(args: argparse.Namespace) -> int:
     from ..world.occupancy import load_map
 
     check_output_dir(args.out, args.overwrite, field="--out")
+    learned_models = learned_models_from_args(args)
     topics = topics_from_args(args.topic)
     grid = load_map(args.map)
     initial = load_belief(args.initial)
@@ -97,6 +99,7 @@ def run_bag(args: argparse.Namespace) -> int:
     result = run_frames(read_bag(args.bag, topics, stats=stats), initial, grid, initial_person=person,
                         estimator=args.estimator, perception=args.perception, pose=args.pose,
                         trajectory=args.trajectory, checkpoint_every_s=args.checkpoint_every,
+                        learned_models=learned_models,
                         source={"bag": str(Path(args.bag).resolve()), "topics": args.topic},
                         progress=progress_bar("run-bag", total=n), stats=stats)
     out = result.save(args.out, overwrite=args.overwrite)
