@@ -71,7 +71,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-9"))
     ap.add_argument("--duration", type=float, default=None)
-    ap.add_argument("--perception", nargs="+", default=["ground_truth", "noise_model:paper_like"])
+    ap.add_argument("--perception", nargs="+", default=None,
+                    help="perception back ends (default ground_truth noise_model:paper_like); with --from-results, "
+                         "only these rows of the saved run go into the table")
+    ap.add_argument("--provenance", default="",
+                    help="with --from-results: how the saved run was made, written into the README block")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--scheduler", default=None)
     ap.add_argument("--out", default=str(ROOT / "results" / "compare"))
@@ -84,18 +88,25 @@ def main(argv: list[str] | None = None) -> int:
         from tmm_prob.experiments import load_rows
 
         rows = load_rows(args.out).to_dict("records")
+        if args.perception:
+            rows = [r for r in rows if r["detection"] in args.perception]
+            if not rows:
+                ap.error(f"--out {args.out} has no rows of --perception {' '.join(args.perception)}")
         text = comparison_table(rows)
         print(text)
         if not args.no_readme:
             seeds = sorted({int(r["seed"]) for r in rows})
             span = f"{seeds[0]}-{seeds[-1]}"
+            only = f" --perception {' '.join(args.perception)}" if args.perception else ""
             replace_block("comparison", "\n".join([
-                f"ParentsAreOut, default household, seeds {span}, mean ± std over seeds; produced by "
-                f"`python experiments/compare_seeds.py --seeds {span}` (table rebuilt with `--from-results`).",
+                f"ParentsAreOut, default household, seeds {span}, mean ± std over seeds; "
+                + (args.provenance or f"produced by `python experiments/compare_seeds.py --seeds {span}`")
+                + f" (table rebuilt with `--from-results{only}`).",
                 "",
                 text,
             ]))
         return 0
+    args.perception = args.perception or ["ground_truth", "noise_model:paper_like"]
     base = RunConfig(duration_s=args.duration, curve_every=2, metrics_every=10, expected_smcc_samples=32)
     # one job per seed: one simulated episode feeds every perception x estimator variant
     jobs = make_jobs(base, [Variant(e, det, det, "astar") for det in args.perception for e in ESTIMATORS], args.seeds)
