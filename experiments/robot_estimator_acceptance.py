@@ -44,6 +44,7 @@ if str(ROOT) not in sys.path:
 from tmm_prob.estimators import DeterministicEstimator  # noqa: E402
 from tmm_prob.estimators.factor_graph import FactorGraphEstimator, FactorGraphParams  # noqa: E402
 from tmm_prob.metrics import coverage, nees, smcc_per_object  # noqa: E402
+from tmm_prob.perception.noise_model import PRESETS  # noqa: E402
 
 logger = logging.getLogger("robot_estimator_acceptance")
 
@@ -149,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="ParentsAreOut", choices=["ParentsAreOut", "StaticWalkthrough", "CleanUp"])
     parser.add_argument("--seeds", default="0-9")
-    parser.add_argument("--perception", default="ground_truth", choices=["ground_truth", "clean", "paper_like", "hard"])
+    parser.add_argument("--perception", default="ground_truth", choices=["ground_truth", *PRESETS])
     parser.add_argument("--duration-s", type=float, default=None)
     parser.add_argument("--initial-sigma-m", type=float, default=0.05,
                         help="perturb β_initial by N(0, sigma²) and state that covariance (0: the exact initial map)")

@@ -118,7 +118,8 @@ def test_class_confusion_matches_its_matrix(scene):
 def test_explicit_confusion_pairs(scene):
     frame, _, _ = scene
     params = NoiseModelParams.preset("paper_like", false_positives_per_frame=0.0, detect_prob_max=1.0,
-                                     detect_area50_px=0.0, confusion_pairs=(("mug", "wineglass", 0.4),))
+                                     detect_area50_px=0.0, confusion_prob=0.1,
+                                     confusion_pairs=(("mug", "wineglass", 0.4),))
     P = params.confusion_matrix(["mug", "waterglass", "wineglass"])
     np.testing.assert_allclose(P[0], [0.6, 0.0, 0.4])  # the explicit row replaces the group rule
     np.testing.assert_allclose(P[1], [0.05, 0.9, 0.05])  # the rest of the group keeps it
@@ -212,3 +213,54 @@ def test_presets_and_constructor():
         NoiseModelPerception("clean")
     with pytest.raises(ValidationError, match="params"):
         NoiseModelPerception(3.0, rng=0)
+
+
+def test_cluttered_keeps_the_former_paper_like_values_and_paper_like_is_milder():
+    c, p = NoiseModelParams.preset("cluttered"), NoiseModelParams.preset("paper_like")
+    assert (c.false_positives_per_frame, c.confusion_prob, c.detect_prob_max, c.detect_area50_px) == (0.3, 0.1, 0.9, 150.0)
+    assert (c.depth_sigma_base_m, c.depth_sigma_quad_per_m, c.depth_dropout_prob) == (0.0015, 0.0019, 0.02)
+    assert p.false_positives_per_frame < c.false_positives_per_frame and p.confusion_prob <= c.confusion_prob
+    assert "cluttered" in PRESETS and NoiseModelPerception("cluttered", rng=0).params == c
+
+
+def test_scaled_multiplies_the_failure_rates():
+    c = NoiseModelParams.preset("cluttered")
+    assert c.scaled() == c and c.scaled(s=1.0, fp=1.0) == c
+    off = c.scaled(s=0.0)
+    assert (off.false_positives_per_frame, off.confusion_prob, off.detect_prob_max, off.detect_area50_px) == (
+        0.0, 0.0, 1.0, 0.0)
+    assert (off.depth_sigma_quad_per_m, off.mask_dilate_px, off.keypoint_sigma_px) == (
+        c.depth_sigma_quad_per_m, c.mask_dilate_px, c.keypoint_sigma_px)  # the sensor's noise stays
+    two = c.scaled(s=2.0)
+    assert two.false_positives_per_frame == pytest.approx(0.6) and two.confusion_prob == pytest.approx(0.2)
+    assert two.detect_prob_max == pytest.approx(0.8) and two.detect_area50_px == pytest.approx(300.0)
+    np.testing.assert_allclose(1 - two.detection_probability(1e9), 2 * (1 - c.detection_probability(1e9)))
+    alone = c.scaled(fp=0.5, miss=0.0, confusion=0.0)
+    assert (alone.false_positives_per_frame, alone.confusion_prob, alone.detect_prob_max) == (0.15, 0.0, 1.0)
+    assert c.scaled(s=2.0, fp=0.5).false_positives_per_frame == pytest.approx(0.3)  # s times the knob's own
+    assert c.scaled(miss=20.0).detect_prob_max == 0.0 and c.scaled(confusion=20.0).confusion_prob == 1.0
+    pairs = NoiseModelParams(confusion_pairs=(("mug", "wineglass", 0.4), ("mug", "plate", 0.2)))
+    np.testing.assert_allclose([q for *_, q in pairs.scaled(confusion=0.5).confusion_pairs], [0.2, 0.1])
+    np.testing.assert_allclose([q for *_, q in pairs.scaled(confusion=4.0).confusion_pairs], [2 / 3, 1 / 3])
+    with pytest.raises(ValidationError, match="scale fp"):
+        c.scaled(fp=-1.0)
+
+
+def test_noise_specs_parse_round_trip_and_validate():
+    from tmm_prob.perception.noise_model import noise_spec, parse_noise_spec
+
+    assert parse_noise_spec("paper_like") == ("paper_like", {})
+    assert parse_noise_spec("cluttered@fp=0.1,confusion=0") == ("cluttered", {"fp": 0.1, "confusion": 0.0})
+    assert noise_spec("paper_like", s=1.0) == "paper_like"
+    assert noise_spec("paper_like", confusion=0, s=2, fp=0.5) == "paper_like@s=2,fp=0.5,confusion=0"
+    for spec in ("paper_like@s=2,fp=0.5,confusion=0", "hard@miss=3"):
+        assert noise_spec(*parse_noise_spec(spec)[:1], **parse_noise_spec(spec)[1]) == spec
+    assert NoiseModelParams.from_spec("cluttered@s=2") == NoiseModelParams.preset("cluttered").scaled(s=2)
+    assert NoiseModelPerception("cluttered@fp=0", rng=0).params.false_positives_per_frame == 0.0
+    for bad, match in [("easy", "preset"), ("paper_like@", "KEY=NUMBER"), ("paper_like@x=1", "KEY=NUMBER"),
+                       ("paper_like@fp=-1", ">= 0"), ("paper_like@fp=nan", ">= 0"), ("paper_like@fp=a", ">= 0"),
+                       ("paper_like@fp=1,fp=2", "twice"), (3, "string")]:
+        with pytest.raises(ValidationError, match=match):
+            NoiseModelParams.from_spec(bad)
+    with pytest.raises(ValidationError, match="scales"):
+        noise_spec("paper_like", level=2)

@@ -6,7 +6,7 @@ back ends behind it:
 * :class:`GroundTruthPerception` — the simulator's instance masks and depth,
   still through the mask + depth -> 3-D projection (partial-view error present);
 * :class:`NoiseModelPerception` — ground truth plus misses, false positives,
-  class confusion, depth and keypoint noise (presets ``clean``, ``paper_like``, ``hard``);
+  class confusion, depth and keypoint noise (presets ``clean``, ``paper_like``, ``cluttered``, ``hard``);
 * :class:`~tmm_prob.perception.learned.LearnedPerception` — OWLv2 detection, SAM2 masks,
   depth-confirmed people and ViTPose keypoints from real weights (:mod:`tmm_prob.perception.learned`;
   torch and transformers are imported only when its networks are loaded).

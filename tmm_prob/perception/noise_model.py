@@ -24,19 +24,36 @@ Scores are Beta-distributed with means ``tp_score_mean`` (true detections)
 and ``fp_score_mean`` (false positives).  What was drawn in the last frame is
 kept in :attr:`NoiseModelPerception.last_report` (for tests and diagnostics).
 
-Presets (:meth:`NoiseModelParams.preset`), for 320 x 240 images:
+Presets (:meth:`NoiseModelParams.preset`), for 320 x 240 images at 10 frames per second (the
+rates are per frame; ``docs/noise_presets.md`` tabulates them with their sources and the
+measurements behind ``paper_like``):
 
 ``clean``
     Ground truth through the same code path: no misses, no false
     positives, no confusion, exact depth and keypoints.
 ``paper_like``
-    What an open-vocabulary detector (OWLv2 at threshold 0.4) with SAM2
-    masks on a Kinect-class sensor does in a household: 90 % recall on large
-    objects, half of that at 150 pixels; 0.3 false positives per frame; 10 %
-    confusion inside groups of look-alike classes; Kinect depth noise
-    (Nguyen et al. 2012: 1.5 mm + 1.9 mm/m² z², 9 mm at 2 m); 2 % depth
+    Noise fitted to the regime the paper measured with OWLv2 (threshold 0.4)
+    + SAM2 on a Kinect-class sensor, for Algorithm 1: 90 % recall on large objects,
+    half of that at 150 pixels; 0.006 false positives per frame (one every
+    ~17 s); 1 % confusion inside groups of look-alike classes; Kinect depth
+    noise (Nguyen et al. 2012: 1.5 mm + 1.9 mm/m² z², 9 mm at 2 m); 2 % depth
     drop-outs; 1-pixel mask bleed; 3-pixel keypoint noise, 10 % of keypoints
-    lost; 95 % person recall.
+    lost; 95 % person recall.  The false-positive and confusion rates are
+    fitted on training seeds 0-9 to the paper's numbers for Algorithm 1
+    (``python experiments/noise_sweep.py calibrate``): on StaticWalkthrough
+    (30 s) its robot map stays within the paper's static walk-through floor
+    (< 0.25 m per object with the paper's stack, 0.15 m with ground-truth
+    perception) -- 0.11 m over the episode and 0.19 m at the end, mean over the
+    seeds -- and on ParentsAreOut (60 s) its inference error is of the order of
+    the paper's Table I (0.344-0.378 m).  False positives dominate the static
+    error (each drags an object of its class to a random surface until the
+    object is seen again), confusion the ParentsAreOut one; misses hardly
+    matter to Algorithm 1.
+``cluttered``
+    ``paper_like`` with fifty times the false positives (0.3 per frame, three
+    a second) and ten times the confusion (10 %): a detector run at a low
+    threshold in a cluttered home.  Algorithm 1's static walk-through map ends
+    metres per object from the truth under it.
 ``hard``
     A stress test: 75 % recall, half of that at 400 pixels; one false
     positive per frame; 25 % confusion; twice the depth noise; 5 %
@@ -66,6 +83,9 @@ __all__ = [
     "DetectionRecord",
     "DEFAULT_CONFUSION_GROUPS",
     "PRESETS",
+    "NOISE_KNOBS",
+    "noise_spec",
+    "parse_noise_spec",
 ]
 
 logger = logging.getLogger(__name__)
@@ -88,12 +108,18 @@ DEFAULT_CONFUSION_GROUPS: tuple[tuple[str, ...], ...] = (
     ("barsoap", "washingsponge"),
 )
 
-PRESETS = ("clean", "paper_like", "hard")
+PRESETS = ("clean", "paper_like", "cluttered", "hard")
+
+#: The detector failure modes a noise spec scales (:meth:`NoiseModelParams.scaled`); ``s`` scales all three.
+NOISE_KNOBS = ("fp", "miss", "confusion")
+_SPEC_KEYS = ("s", *NOISE_KNOBS)
 
 
 @dataclass(frozen=True)
 class NoiseModelParams:
     """Parameters of :class:`NoiseModelPerception` (see the module docstring for the model).
+
+    The defaults are the ``paper_like`` preset.
 
     Attributes
     ----------
@@ -158,13 +184,13 @@ class NoiseModelParams:
     detect_prob_max: float = 0.9
     detect_area50_px: float = 150.0
     detect_area_log_width: float = 0.5
-    false_positives_per_frame: float = 0.3
+    false_positives_per_frame: float = 0.006
     fp_radius_px: tuple[float, float] = (4.0, 12.0)
     fp_surface_tol_m: float = 0.05
     fp_max_tries: int = 5
     fp_classes: tuple[str, ...] = ()
     confusion_groups: tuple[tuple[str, ...], ...] = DEFAULT_CONFUSION_GROUPS
-    confusion_prob: float = 0.1
+    confusion_prob: float = 0.01
     confusion_pairs: tuple[tuple[str, str, float], ...] = ()
     depth_sigma_base_m: float = 0.0015
     depth_sigma_quad_per_m: float = 0.0019
@@ -230,7 +256,7 @@ class NoiseModelParams:
 
     @classmethod
     def preset(cls, name: str, **overrides) -> NoiseModelParams:
-        """One of :data:`PRESETS` (``clean``, ``paper_like``, ``hard``), with optional field overrides."""
+        """One of :data:`PRESETS` (``clean``, ``paper_like``, ``cluttered``, ``hard``), with optional field overrides."""
         if name == "clean":
             base = cls(
                 detect_prob_max=1.0, detect_area50_px=0.0, false_positives_per_frame=0.0, confusion_prob=0.0,
@@ -239,8 +265,10 @@ class NoiseModelParams:
                 tp_score_mean=1.0, fp_score_mean=0.5,
                 projection=ProjectionParams(erode_px=0), person=PersonParams(),
             )
-        elif name == "paper_like":
+        elif name == "paper_like":  # the defaults; FP and confusion fitted on seeds 0-9 (experiments/noise_sweep.py)
             base = cls()
+        elif name == "cluttered":
+            base = cls(false_positives_per_frame=0.3, confusion_prob=0.1)
         elif name == "hard":
             base = cls(
                 detect_prob_max=0.75, detect_area50_px=400.0, detect_area_log_width=0.6,
@@ -254,6 +282,57 @@ class NoiseModelParams:
         else:
             raise ValidationError(f"preset must be one of {PRESETS}, got {name!r}")
         return replace(base, **overrides) if overrides else base
+
+    @classmethod
+    def from_spec(cls, spec: str) -> NoiseModelParams:
+        """The parameters a noise spec names: a preset, optionally with its failure rates scaled.
+
+        ``spec`` is ``PRESET`` or ``PRESET@KEY=SCALE[,KEY=SCALE...]`` with ``KEY`` one of ``s`` (all
+        three failure modes together), ``fp``, ``miss`` or ``confusion`` (see :meth:`scaled`), e.g.
+        ``paper_like@s=2`` or ``paper_like@fp=4``.
+
+        Raises
+        ------
+        ValidationError
+            An unknown preset or key, a malformed or negative scale.
+        """
+        preset, scales = parse_noise_spec(spec)
+        base = cls.preset(preset)
+        return base.scaled(**scales) if scales else base
+
+    def scaled(self, s: float = 1.0, fp: float = 1.0, miss: float = 1.0, confusion: float = 1.0) -> NoiseModelParams:
+        """These parameters with the detector's failure rates multiplied (0 = none, 1 = unchanged).
+
+        Each failure mode is scaled by ``s`` times its own factor:
+
+        * false positives: ``false_positives_per_frame`` times the factor;
+        * misses: the miss probability of a large object, ``1 - detect_prob_max``, and the area at
+          which the recall halves, ``detect_area50_px``, times the factor (at 0 every object with
+          ``min_pixels`` pixels is detected; the recall is clipped at 0);
+        * confusion: ``confusion_prob`` and the explicit ``confusion_pairs`` times the factor
+          (a row whose total would pass 1 is rescaled to 1).
+
+        Depth, mask, keypoint and person-detection noise are the sensor's and stay as they are.
+        """
+        k = {}
+        for name, value in (("s", s), ("fp", fp), ("miss", miss), ("confusion", confusion)):
+            value = float(value)
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ValidationError(f"scale {name} must be finite and >= 0, got {value!r}")
+            k[name] = value
+        f_fp, f_miss, f_conf = (k["s"] * k[n] for n in NOISE_KNOBS)
+        rows: dict[str, float] = {}
+        for a, _, q in self.confusion_pairs:
+            rows[a] = rows.get(a, 0.0) + q * f_conf
+        pairs = tuple((a, b, q * f_conf / max(rows[a], 1.0)) for a, b, q in self.confusion_pairs)
+        return replace(
+            self,
+            false_positives_per_frame=self.false_positives_per_frame * f_fp,
+            detect_prob_max=float(np.clip(1.0 - f_miss * (1.0 - self.detect_prob_max), 0.0, 1.0)),
+            detect_area50_px=self.detect_area50_px * f_miss,
+            confusion_prob=min(self.confusion_prob * f_conf, 1.0),
+            confusion_pairs=pairs,
+        )
 
     def detection_probability(self, area_px: np.ndarray | float) -> np.ndarray:
         """Detection probability of an instance with ``area_px`` visible mask pixels."""
@@ -297,6 +376,54 @@ class NoiseModelParams:
                 if other in index:
                     P[i, index[other]] += q
         return P
+
+
+def parse_noise_spec(spec: str) -> tuple[str, dict[str, float]]:
+    """``(preset, scales)`` of a noise spec ``PRESET[@KEY=SCALE,...]`` (see :meth:`NoiseModelParams.from_spec`).
+
+    Raises
+    ------
+    ValidationError
+        Not a string, an unknown preset or key, a key given twice, a scale that is not a finite number >= 0.
+    """
+    if not isinstance(spec, str):
+        raise ValidationError(f"noise spec must be a string like 'paper_like@s=2', got {type(spec).__name__}")
+    preset, sep, rest = spec.partition("@")
+    if preset not in PRESETS:
+        raise ValidationError(f"noise spec {spec!r}: preset must be one of {PRESETS}, got {preset!r}")
+    scales: dict[str, float] = {}
+    if not sep:
+        return preset, scales
+    for item in rest.split(","):
+        key, eq, value = item.partition("=")
+        if not eq or key not in _SPEC_KEYS:
+            raise ValidationError(f"noise spec {spec!r}: each scale must be KEY=NUMBER with KEY one of {_SPEC_KEYS}, "
+                                  f"got {item!r}")
+        if key in scales:
+            raise ValidationError(f"noise spec {spec!r}: {key} given twice")
+        try:
+            x = float(value)
+        except ValueError:
+            x = float("nan")
+        if not (np.isfinite(x) and x >= 0.0):
+            raise ValidationError(f"noise spec {spec!r}: scale {key} must be a finite number >= 0, got {value!r}")
+        scales[key] = x
+    return preset, scales
+
+
+def noise_spec(preset: str = "paper_like", **scales: float) -> str:
+    """The canonical noise spec of ``preset`` with ``scales`` (keys ``s``, ``fp``, ``miss``, ``confusion``).
+
+    Scales of 1 are left out, so ``noise_spec("paper_like", s=1) == "paper_like"``; the result parses
+    back with :func:`parse_noise_spec` to the same preset and scales.
+    """
+    unknown = set(scales) - set(_SPEC_KEYS)
+    if unknown:
+        raise ValidationError(f"noise_spec scales must be among {_SPEC_KEYS}, got {sorted(unknown)}")
+    parts = [f"{k}={float(scales[k]):g}" for k in _SPEC_KEYS if k in scales and float(scales[k]) != 1.0]
+    spec = preset + ("@" + ",".join(parts) if parts else "")
+    parse_noise_spec(spec)  # validates preset and values
+    return spec
 
 
 @dataclass
@@ -347,7 +474,7 @@ class NoiseModelPerception(PerceptionBase):
     Parameters
     ----------
     params : NoiseModelParams or str, optional
-        Parameters or a preset name (default ``paper_like``).
+        Parameters, a preset name or a noise spec (:meth:`NoiseModelParams.from_spec`; default ``paper_like``).
     rng : numpy.random.Generator or int, optional
         Source of randomness (a seed is turned into ``default_rng(seed)``); the same
         seed and the same frames give the same output.
@@ -366,7 +493,7 @@ class NoiseModelPerception(PerceptionBase):
         if params is None:
             params = NoiseModelParams.preset("paper_like")
         elif isinstance(params, str):
-            params = NoiseModelParams.preset(params)
+            params = NoiseModelParams.from_spec(params)
         elif not isinstance(params, NoiseModelParams):
             raise ValidationError(f"params must be a NoiseModelParams or a preset name, got {type(params).__name__}")
         self.params = params
