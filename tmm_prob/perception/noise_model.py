@@ -45,7 +45,8 @@ measurements behind ``paper_like``):
     (< 0.25 m per object with the paper's stack, 0.15 m with ground-truth
     perception) -- 0.11 m over the episode and 0.19 m at the end, mean over the
     seeds -- and on ParentsAreOut (60 s) its inference error is of the order of
-    the paper's Table I (0.344-0.378 m).  False positives dominate the static
+    the paper's Table I: 0.46 m per object against 0.344-0.378 m (0.33 m with
+    ground-truth perception).  False positives dominate the static
     error (each drags an object of its class to a random surface until the
     object is seen again), confusion the ParentsAreOut one; misses hardly
     matter to Algorithm 1.
