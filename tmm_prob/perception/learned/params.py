@@ -65,6 +65,16 @@ def _check_optional_str(value: Any, name: str) -> None:
         raise ValidationError(f"{name} must be a model id, a folder or None, got {describe(value)}")
 
 
+
+def _check_fields(cls, d: Any, name: str) -> None:
+    """Refuse anything but a mapping of ``cls``'s field names (naming the unknown ones)."""
+    if not isinstance(d, dict):
+        raise ValidationError(f"{name} must be a mapping of fields, got {describe(d)}")
+    known = {f.name for f in fields(cls)}
+    unknown = set(d) - known
+    if unknown:
+        raise ValidationError(f"unknown {name} field(s) {sorted(unknown)}; known: {sorted(known)}")
+
 @dataclass(frozen=True)
 class LearnedModels:
     """Where the three networks' weights come from, and the device they run on.
@@ -137,12 +147,7 @@ class LearnedModels:
         """Inverse of :meth:`to_dict`; unknown fields are refused (naming them)."""
         if isinstance(d, cls):
             return d
-        if not isinstance(d, dict):
-            raise ValidationError(f"learned_models must be a mapping of fields, got {describe(d)}")
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValidationError(f"unknown learned_models field(s) {sorted(unknown)}; known: {sorted(known)}")
+        _check_fields(cls, d, "learned_models")
         return cls(**d)
 
 
@@ -253,12 +258,7 @@ class LearnedParams:
         """Inverse of :meth:`to_dict`; unknown fields (also of ``projection`` / ``person``) are refused."""
         if isinstance(d, cls):
             return d
-        if not isinstance(d, dict):
-            raise ValidationError(f"learned_params must be a mapping of fields, got {describe(d)}")
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValidationError(f"unknown learned_params field(s) {sorted(unknown)}; known: {sorted(known)}")
+        _check_fields(cls, d, "learned_params")
         kw = dict(d)
         for name, sub in (("projection", ProjectionParams), ("person", PersonParams)):
             if isinstance(kw.get(name), dict):
