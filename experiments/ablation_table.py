@@ -1,12 +1,13 @@
 """The paper's ablation table (detection × pose × trajectory), both estimators side by side.
 
-    python experiments/ablation_table.py [--seeds 0-4] [--workers 2] [--out results/ablation]
+    python experiments/ablation_table.py [--seeds 0-4] [--workers 2] [--out results/ablation] [--force]
 
 Mean ± std over seeds of the mean inference error SMCC(β̂_human, β_human)
 per object over a ParentsAreOut episode.  All 24 variants of a seed run on
 one simulated episode.  ``learned`` rows (OWLv2 / a pose network) need model
 weights not available here and are not run.  Rewrites the ``ablation``
-block of the README.
+block of the README.  Every finished episode is saved under ``--out/rows`` at once, so an interrupted run
+resumes where it stopped.
 """
 
 from __future__ import annotations
@@ -34,14 +35,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scheduler", default=None)
     ap.add_argument("--out", default=str(ROOT / "results" / "ablation"))
     ap.add_argument("--no-readme", action="store_true")
+    ap.add_argument("--force", action="store_true", help="re-run episodes already saved under --out/rows")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     base = RunConfig(duration_s=args.duration, curve_every=10, metrics_every=30, expected_smcc_samples=16)
     jobs = make_jobs(base, ablation_variants(), args.seeds)
-    rows, errors = run_jobs(jobs, args, "ablation")
+    out = Path(args.out)
+    rows, errors = run_jobs(jobs, args, "ablation", rows_dir=out / "rows")  # one file per episode: resumable
     for e in errors:
         print("failed:", e)
-    out = Path(args.out)
     save_rows(rows, out)
     heads, cells = ablation_table(rows)
     text = markdown_table(heads, cells)

@@ -12,16 +12,22 @@ setting, and splits the error itself into what it consists of.
 Trajectory settings (one robot :class:`FactorGraphEstimator` feeds every pipeline, as in ``run_seed``):
 
 * ``astar`` — the inferred path between sightings (the default pipeline);
+* ``astar_head`` — the same paths, but every sighting's gaze is the person's TRUE head direction (1-sigma
+  ``HEAD_GAZE_SIGMA_RAD``) instead of the torso normal the perception measures: what a head-pose
+  estimator at the sightings would be worth (both pipelines get it);
 * ``positions`` — the person's TRUE positions, the head direction inferred:
   heading = direction of motion of the true body positions (the tangent over
   about 0.5 m of path), kept from the previous heading while the person stands
   still, with the constant uncertainty ``TrajectoryParams().path_heading_sigma_rad``
   (plus ``head_sigma_rad`` in quadrature, as for any inferred heading);
+* ``torso`` — the TRUE positions and the TRUE torso (body) direction, with ``TORSO_SIGMA_RAD`` plus
+  ``head_sigma_rad`` of uncertainty: everything but where the head turned relative to the body;
 * ``ground_truth`` — the true poses: positions and head direction;
 * ``none`` — no path: the person is only where they were sighted.
 
-So ``astar → positions`` is what knowing *where the person went* is worth, and
-``positions → ground_truth`` what knowing *where they looked* adds.
+So ``astar → positions`` is what knowing *where the person went* is worth, ``torso → ground_truth`` what
+knowing *where the head turned* (relative to the body) adds, and ``astar → astar_head`` how much of that a
+head direction measured at the sightings recovers.
 
 The breakdown.  At each evaluation time (every ``--eval-every-s``), per class,
 the point belief (``point_belief()`` of the probabilistic pipeline, ``belief()``
@@ -90,16 +96,19 @@ from tmm_prob.human.trajectory import Trajectory, TrajectoryParams, trajectory_f
 from tmm_prob.metrics import smcc_per_object  # noqa: E402
 from tmm_prob.perception import GroundTruthPerception  # noqa: E402
 from tmm_prob.sim.simulator import SimParams, simulate  # noqa: E402
+from tmm_prob.world.geometry import yaw_of  # noqa: E402
 
 ROOT = HERE.parent
 log = logging.getLogger("error_breakdown")
 
-MODES = ("astar", "positions", "ground_truth", "none")
+MODES = ("astar", "astar_head", "positions", "torso", "ground_truth", "none")
 PIPELINES = ("prob", "det")
 PARTS = ("believed_seen_not_seen", "seen_believed_unseen", "placement")
 NEW_PLACE_TOL_M = 0.3
 HEADING_WINDOW_M = 0.5
 STILL_SPEED_M_S = 0.05
+TORSO_SIGMA_RAD = 0.05  # the "torso" setting's heading uncertainty (before head_sigma_rad), radians
+HEAD_GAZE_SIGMA_RAD = 0.1  # the "astar_head" sightings' gaze uncertainty, radians
 
 
 # ----------------------------------------------------------------------------------------------------------------------
@@ -187,8 +196,8 @@ def motion_headings(times, xy, window_m: float = HEADING_WINDOW_M, still_speed_m
 
 
 def positions_trajectory(times, eyes, headings, t0: float, t1: float,
-                         heading_sigma_rad: float | None = None) -> Trajectory | None:
-    """The poses in ``(t0, t1]`` (true eye points, inferred ``headings``) as a ``mode="positions"`` trajectory.
+                         heading_sigma_rad: float | None = None, mode: str = "positions") -> Trajectory | None:
+    """The poses in ``(t0, t1]`` (true eye points, inferred ``headings``) as a trajectory of ``mode``.
 
     The mode is not ``"ground_truth"``, so the pipeline adds ``head_sigma_rad`` to its heading uncertainty.
     """
@@ -200,7 +209,13 @@ def positions_trajectory(times, eyes, headings, t0: float, t1: float,
     traj = trajectory_from_poses(times[sel], np.asarray(eyes, dtype=float)[sel],
                                  np.asarray(headings, dtype=float)[sel], heading_sigma_rad=sigma,
                                  t_start=t0 if math.isfinite(t0) else None)
-    return replace(traj, mode="positions", heading_sigma=np.full(len(traj), sigma))
+    return replace(traj, mode=mode, heading_sigma=np.full(len(traj), sigma))
+
+
+def with_true_head(sighting, T_world_head: np.ndarray, sigma_rad: float = HEAD_GAZE_SIGMA_RAD):
+    """``sighting`` with its gaze replaced by the floor direction of the true head camera ``T_world_head`` (4, 4)."""
+    g = float(yaw_of(T_world_head))
+    return replace(sighting, gaze=np.array([math.cos(g), math.sin(g), 0.0]), gaze_sigma_rad=float(sigma_rad))
 
 
 # ----------------------------------------------------------------------------------------------------------------------
@@ -227,6 +242,7 @@ def run_episode(household: str, seed: int, duration_s: float, modes: list[str], 
     step_t = np.array([st.t for st in ep.steps])
     step_eyes = np.array([st.person_T_world_cam[:3, 3] for st in ep.steps])
     step_headings = motion_headings(step_t, np.array([[st.person_pose.x, st.person_pose.y] for st in ep.steps]))
+    step_torso = np.array([st.person_pose.yaw for st in ep.steps])
 
     robot = FactorGraphEstimator()
     robot.initialize(ep.initial_robot_belief)
@@ -236,7 +252,9 @@ def run_episode(household: str, seed: int, duration_s: float, modes: list[str], 
     places = household_places(ep.household)
     pipes = {}
     for mode in modes:
-        params = acceptance.person_params(camera, sim, "ground_truth" if mode == "positions" else mode)
+        given = mode in ("positions", "torso")  # poses passed in, as for ground_truth
+        params = acceptance.person_params(camera, sim, "ground_truth" if given else
+                                          "astar" if mode == "astar_head" else mode)
         pipes[(mode, "prob")] = HumanBeliefInference(robot, ep.grid, params, sight_grid=sgrid, class_range_m=ranges,
                                                      class_size_m=class_sizes_m(), rendered_view=view, places=places)
         pipes[(mode, "det")] = DeterministicHumanBelief(robot, ep.grid, params, sight_grid=sgrid, class_range_m=ranges)
@@ -260,8 +278,12 @@ def run_episode(household: str, seed: int, duration_s: float, modes: list[str], 
                 poses["ground_truth"] = acceptance._poses_between(ep.steps, last_sighting_t, s.t)
             if "positions" in modes:
                 poses["positions"] = positions_trajectory(step_t, step_eyes, step_headings, last_sighting_t, s.t)
+            if "torso" in modes:
+                poses["torso"] = positions_trajectory(step_t, step_eyes, step_torso, last_sighting_t, s.t,
+                                                      TORSO_SIGMA_RAD, mode="torso")
+            s_head = with_true_head(s, st.person_T_world_cam) if "astar_head" in modes else None
             for (mode, _), p in pipes.items():
-                p.on_sighting(s, poses.get(mode))
+                p.on_sighting(s_head if mode == "astar_head" else s, poses.get(mode))
             last_sighting_t = max(last_sighting_t, s.t)
         if st.t + 1e-9 >= next_eval:
             next_eval += eval_every_s
@@ -485,6 +507,7 @@ def main(argv: list[str] | None = None) -> int:
               "perception": "ground_truth", "new_place_tol_m": NEW_PLACE_TOL_M,
               "heading_window_m": HEADING_WINDOW_M, "still_speed_m_s": STILL_SPEED_M_S,
               "positions_heading_sigma_rad": TrajectoryParams().path_heading_sigma_rad,
+              "torso_sigma_rad": TORSO_SIGMA_RAD, "head_gaze_sigma_rad": HEAD_GAZE_SIGMA_RAD,
               "status": {k: sum(v == k for v in status.values()) for k in ("done", "skipped", "failed")},
               "failed": [list(j) for j in failed], "command": command}
     if not rows:

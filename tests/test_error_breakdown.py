@@ -103,13 +103,38 @@ def test_positions_trajectory_adds_the_head_sigma():
 
 
 @pytest.mark.slow
-def test_quick_run_writes_all_four_modes(tmp_path, capsys):
+def test_true_head_sighting_keeps_all_but_the_gaze():
+    mod = _module()
+    from tmm_prob.observation import PersonSighting
+
+    s = PersonSighting(2.0, np.array([1.0, 2.0, 1.0]), np.eye(3) * 0.01, np.array([1.0, 0.0, 0.0]), 0.3)
+    yaw = 0.7
+    T = np.eye(4)
+    T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]]
+    T[:3, :3] = T[:3, :3] @ np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # optical axes: z forward
+    h = mod.with_true_head(s, T, 0.1)
+    assert np.allclose(h.gaze, [np.cos(yaw), np.sin(yaw), 0.0]) and h.gaze_sigma_rad == 0.1
+    assert h.t == s.t and np.array_equal(h.position, s.position) and np.array_equal(h.position_cov, s.position_cov)
+    assert np.array_equal(s.gaze, [1.0, 0.0, 0.0])  # the original is unchanged
+
+
+def test_torso_trajectory_has_its_own_mode_and_sigma():
+    mod = _module()
+    t = np.arange(0, 1.0, 0.1)
+    eyes = np.column_stack([t, 0 * t, np.full_like(t, 1.6)])
+    traj = mod.positions_trajectory(t, eyes, np.full_like(t, 0.3), -np.inf, 1.0, mod.TORSO_SIGMA_RAD, mode="torso")
+    assert traj.mode == "torso" and np.allclose(traj.heading_sigma, mod.TORSO_SIGMA_RAD)
+    assert np.allclose(traj.headings, 0.3)
+
+
+def test_quick_run_writes_every_mode(tmp_path, capsys):
     pytest.importorskip("gtsam")
     pytest.importorskip("open3d")
     mod = _module()
     assert mod.main(["--quick", "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "summary.json").read_text())
-    assert set(doc["summary"]) == {"astar", "positions", "ground_truth", "none"}
+    assert set(doc["summary"]) == set(mod.MODES) == {"astar", "astar_head", "positions", "torso", "ground_truth",
+                                                      "none"}
     for mode, by_pipe in doc["summary"].items():
         assert set(by_pipe) == {"prob", "det"}
         for s in by_pipe.values():
