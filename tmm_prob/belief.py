@@ -148,6 +148,20 @@ class ObjectBelief:
             if not math.isclose(total, 1.0, abs_tol=1e-6):
                 raise ValidationError(f"component weights of object {self.id!r} must sum to 1, got {total:.6f}")
 
+    @classmethod
+    def _unchecked(cls, oid: str, obj_cls: str, mean: np.ndarray, cov: np.ndarray | None, status: str = "tracked",
+                   last_seen: float | None = None, n_obs: int = 0) -> ObjectBelief:
+        """An ``ObjectBelief`` from values valid by construction (an estimator's own), without validation.
+
+        For the library's estimators only: ``mean`` a float (3,) array, ``cov`` a symmetric positive-definite
+        float (3, 3) array or None, ``status`` one of :data:`STATUSES`, ``last_seen`` a finite float or None,
+        ``n_obs`` an int.  Arrays are taken as given (not copied).
+        """
+        out = object.__new__(cls)
+        out.__dict__.update(id=oid, cls=obj_cls, mean=mean, cov=cov, status=status, last_seen=last_seen,
+                            n_obs=n_obs, p_seen=None, components=())
+        return out
+
     def copy(self) -> ObjectBelief:
         """A deep copy (arrays copied; the validated fields are not checked again)."""
         out = object.__new__(ObjectBelief)

@@ -543,3 +543,44 @@ def test_belief_is_cached_between_updates_and_returned_as_copies():
     c = est.belief()
     assert c["mug_0"].mean[0] > 0.0 and c["mug_0"].n_obs == 1
     np.testing.assert_array_equal(c.positions(), est.belief().positions())
+
+
+def _bias_model_reference(est, oid):
+    """One object's reported Gaussian written out from the estimator's state (the bias model, per object)."""
+    k = est._ids.index(oid)
+    S0, m0, mu, P = est._S0[k], est._m0[k], est._mu_q[k], est._P_q[k]
+    B = np.eye(3) * est.params.observation_bias_sigma_m**2
+    K = S0 @ np.linalg.inv(S0 + B)
+    cov = S0 - K @ S0 + K @ P @ K.T
+    cov = 0.5 * (cov + cov.T)
+    if est._missing[k]:
+        cov = cov + np.eye(3) * est.params.missing_sigma_m**2
+    return m0 + K @ (mu - m0), cov
+
+
+def test_batched_belief_equals_the_per_object_bias_model_and_validates():
+    """``belief()`` builds every object's Gaussian in one batch and without re-validation: the result equals
+    the bias model written out per object (``K = S0 (S0 + B)^-1``), a missing object's inflated, and every
+    object passes the validating constructor unchanged."""
+    rng = np.random.default_rng(7)
+    ids, classes, pos = _room(rng, n=20)
+    init = BeliefState.from_arrays(ids, classes, pos, np.tile(np.eye(3) * 0.04**2, (len(ids), 1, 1)))
+    cam = SyntheticCamera(SyntheticSensorParams(bias_sigma_m=0.02, detection_probability=0.8), classes, rng, ids)
+    walked = FactorGraphEstimator(FactorGraphParams(observation_bias_sigma_m=0.05))
+    walked.initialize(init)
+    _walk(walked, cam, pos, 120, rng)
+    missing = small_estimator()  # mug_0 in view and never detected becomes missing
+    front, depth = _front_camera()
+    for k in range(8):
+        missing.update([], float(k), SensorView(front, np.eye(4), None, depth, 6.0))
+    assert missing.belief()["mug_0"].status == "missing"
+    for est in (walked, missing):
+        b = est.belief()
+        for o in b.objects():
+            mean, cov = _bias_model_reference(est, o.id)
+            np.testing.assert_allclose(o.mean, mean, atol=1e-12)
+            np.testing.assert_allclose(o.cov, cov, atol=1e-14)
+            again = ObjectBelief(o.id, o.cls, o.mean, o.cov, o.status, o.last_seen, o.n_obs)
+            assert np.array_equal(again.mean, o.mean) and np.array_equal(again.cov, o.cov)
+            assert (again.status, again.last_seen, again.n_obs) == (o.status, o.last_seen, o.n_obs)
+        assert b[o.id] is not est.belief()[o.id]  # callers get copies

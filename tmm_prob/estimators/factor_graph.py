@@ -488,17 +488,30 @@ class FactorGraphEstimator:
 
     def _object_gaussian(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Reported (mean, cov) of object ``k``: the position ``p`` given the landmark ``q`` (bias model)."""
-        mu_q, P_q = self._mu_q[k], self._P_q[k]
+        mean, cov = self._object_gaussians(np.array([k]))
+        return mean[0], cov[0]
+
+    def _object_gaussians(self, index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Reported means (M, 3) and covariances (M, 3, 3) of the objects ``index`` (default: all), in one batch.
+
+        The position ``p`` given the landmark ``q`` (bias model): with the prior ``N(m0, S0)`` and the
+        bias covariance ``B``, ``K = S0 (S0 + B)^-1``, ``mean = m0 + K (mu_q - m0)`` and
+        ``cov = S0 - K S0 + K P_q K^T``; a missing object's covariance is inflated by ``missing_sigma_m``.
+        """
+        sel = slice(None) if index is None else index
+        mu_q, P_q = self._mu_q[sel], self._P_q[sel]
         if self.params.observation_bias_sigma_m > 0:
-            S0, m0 = self._S0[k], self._m0[k]
-            K = np.linalg.solve((S0 + self._bias_cov()).T, S0.T).T  # S0 (S0 + B)^-1
-            mean = m0 + K @ (mu_q - m0)
-            cov = S0 - K @ S0 + K @ P_q @ K.T
+            S0, m0 = self._S0[sel], self._m0[sel]
+            S0_T = np.swapaxes(S0, 1, 2)
+            K = np.swapaxes(np.linalg.solve(np.swapaxes(S0 + self._bias_cov()[None], 1, 2), S0_T), 1, 2)
+            mean = m0 + (K @ (mu_q - m0)[:, :, None])[:, :, 0]
+            cov = S0 - K @ S0 + K @ P_q @ np.swapaxes(K, 1, 2)
         else:
             mean, cov = mu_q.copy(), P_q.copy()
-        cov = 0.5 * (cov + cov.T)
-        if self._missing[k]:
-            cov = cov + np.eye(3) * self.params.missing_sigma_m**2
+        cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
+        missing = self._missing[sel]
+        if missing.any():
+            cov[missing] += np.eye(3) * self.params.missing_sigma_m**2
         return mean, cov
 
     # ------------------------------------------------------------------ queries
@@ -512,16 +525,12 @@ class FactorGraphEstimator:
         if self._belief_cache is not None:  # nothing changed since the last call
             return self._belief_cache.copy()
         self._refresh(list(self._window.landmarks))
-        objs = []
-        for k, oid in enumerate(self._ids):
-            mean, cov = self._object_gaussian(k)
-            last = self._last_seen[k]
-            objs.append(
-                ObjectBelief(
-                    oid, self._cls[k], mean, cov, "missing" if self._missing[k] else "tracked",
-                    None if np.isnan(last) else float(last), int(self._n_obs[k]),
-                )
-            )
+        means, covs = self._object_gaussians()
+        # the estimator's own Gaussians are valid by construction (finite, symmetrised marginals): built unchecked
+        objs = [ObjectBelief._unchecked(oid, self._cls[k], means[k], covs[k],
+                                        "missing" if self._missing[k] else "tracked",
+                                        None if np.isnan(last) else float(last), int(n))
+                for k, (oid, last, n) in enumerate(zip(self._ids, self._last_seen, self._n_obs))]
         self._belief_cache = BeliefState(objs, t=self._t)
         return self._belief_cache.copy()
 
