@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -18,6 +19,9 @@ START_COMMANDS = {
     "import tmm_prob": ("-c", "import tmm_prob"),
     "tmm-prob --help": ("-m", "tmm_prob", "--help"),
 }
+# The estimation layer may import scipy.special and scipy.optimize, not scipy.stats (its chi-square gates use
+# tmm_prob._chi2): a sweep worker pays the import once per process, the demo on every run.
+ESTIMATION_COMMAND = ("-c", "import tmm_prob.human, tmm_prob.estimators.factor_graph, tmm_prob.metrics")
 # Still imported, through a module-level import outside this file's reach; strict, so the fix shows up as XPASS.
 KNOWN_AT_START: dict[tuple[str, str], str] = {}
 
@@ -25,11 +29,30 @@ KNOWN_AT_START: dict[tuple[str, str], str] = {}
 @functools.cache
 def _modules_imported(command: str) -> frozenset[str]:
     """Names of the modules a fresh interpreter imports to run ``command``, read from ``python -X importtime``."""
-    out = subprocess.run([sys.executable, "-X", "importtime", *START_COMMANDS[command]],
+    args = ESTIMATION_COMMAND if command == "estimation" else START_COMMANDS[command]
+    out = subprocess.run([sys.executable, "-X", "importtime", *args],
                          capture_output=True, text=True, check=True, cwd=ROOT)
     # lines read "import time:  <self us> | <cumulative us> | <indent><module>"; the header has no numbers
     rows = (line.split("|") for line in out.stderr.splitlines() if line.startswith("import time:"))
     return frozenset(r[2].strip() for r in rows if len(r) == 3 and r[1].strip().isdigit())
+
+
+def test_estimation_layer_does_not_import_scipy_stats():
+    imported = _modules_imported("estimation")
+    assert "tmm_prob.human.inference" in imported and "tmm_prob.estimators.factor_graph" in imported
+    assert sorted(m for m in imported if m == "scipy.stats" or m.startswith("scipy.stats.")) == []
+
+
+def test_chi2_helpers_equal_scipy_stats():
+    from scipy.stats import chi2
+
+    from tmm_prob._chi2 import chi2_cdf, chi2_ppf
+
+    for df in (1, 2, 3):
+        p = np.array([0.5, 0.9, 0.95, 0.99, 0.997])
+        assert np.array_equal(chi2_ppf(p, df), chi2.ppf(p, df))
+        x = np.linspace(0.0, 25.0, 51)
+        assert np.array_equal(chi2_cdf(x, df), chi2.cdf(x, df))
 
 
 def _start_cases():

@@ -313,11 +313,11 @@ def _hpd_levels(pairs: list[tuple[ObjectBelief, np.ndarray]], rng: np.random.Gen
         samples = mu[k] + np.einsum("nij,nj->ni", np.linalg.cholesky(cov[k]), rng.standard_normal((n_samples, 3)))
         out[i] = float(np.mean(_log_density(samples, w, mu, cov) >= _log_density(x, w, mu, cov)[0]))
     if single_idx:
-        from scipy.stats import chi2
+        from ._chi2 import chi2_cdf
 
         d = np.array(single_d)
         m2 = np.einsum("ni,ni->n", d, np.linalg.solve(np.array(single_cov), d[..., None])[..., 0])
-        for i, v in zip(single_idx, chi2.cdf(m2, df=3)):
+        for i, v in zip(single_idx, chi2_cdf(m2, 3)):
             out[i] = float(v)
     return out
 

@@ -134,11 +134,11 @@ def plot_smcc_curves(
 
 def covariance_ellipse(mean: np.ndarray, cov: np.ndarray, level: float = 0.95, n: int = 48) -> np.ndarray:
     """Points (n, 2) of the ``level`` ellipse of the floor-plane marginal of a 3-D Gaussian."""
-    from scipy.stats import chi2
+    from ._chi2 import chi2_ppf
 
     c2 = np.asarray(cov, float)[:2, :2]
     vals, vecs = np.linalg.eigh(c2)
-    r = np.sqrt(chi2.ppf(level, df=2) * np.clip(vals, 0, None))
+    r = np.sqrt(chi2_ppf(level, 2) * np.clip(vals, 0, None))
     a = np.linspace(0, 2 * np.pi, n)
     return np.asarray(mean, float)[:2] + (vecs @ (r[:, None] * np.stack([np.cos(a), np.sin(a)]))).T
 

@@ -116,7 +116,7 @@ from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
-from scipy.stats import chi2
+from .._chi2 import chi2_ppf
 
 from ..association import gated_assignment
 from ..belief import BeliefState, ObjectBelief
@@ -323,7 +323,7 @@ class FactorGraphParams:
     @property
     def gate_d2(self) -> float:
         """The chi-square gate on the squared Mahalanobis distance (3 dof)."""
-        return float(chi2.ppf(self.gate_probability, df=3))
+        return float(chi2_ppf(self.gate_probability, 3))
 
 
 @dataclass

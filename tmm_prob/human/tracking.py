@@ -24,7 +24,7 @@ from collections import deque
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.stats import chi2
+from .._chi2 import chi2_ppf
 
 from ..errors import InputTypeError, ValidationError
 from ..estimators.base import EstimatorStats
@@ -354,7 +354,7 @@ class PersonTrack:
         jump = float(np.linalg.norm(z - kf.x[:2]))
         slack = 3.0 * math.sqrt(max(np.linalg.eigvalsh(kf.P[:2, :2] + R).max(), 0.0))
         too_fast = dt > 0 and (jump - slack) / dt > self.params.max_speed_m_s
-        if d2 > chi2.ppf(self.params.gate_prob, df=2) or too_fast:
+        if d2 > chi2_ppf(self.params.gate_prob, 2) or too_fast:
             self.stats["gated_speed" if too_fast else "gated_mahalanobis"] += 1
             self._n_gated += 1
             log.warning("sighting at t=%.3f gated (d2=%.1f, jump %.2f m in %.2f s)", s.t, d2, jump, dt)
