@@ -66,6 +66,17 @@ class GaussianComponent:
     mean: np.ndarray
     cov: np.ndarray | None = None
 
+    @classmethod
+    def _unchecked(cls, weight: float, mean: np.ndarray, cov: np.ndarray | None) -> GaussianComponent:
+        """A component from values valid by construction (an estimator's own), without validation: ``weight``
+        a float in [0, 1], ``mean`` a float (3,) array, ``cov`` a symmetric positive-definite (3, 3) array or None.
+        Arrays are taken as given (not copied).  For the library's estimators only."""
+        out = object.__new__(cls)
+        object.__setattr__(out, "weight", float(weight))
+        object.__setattr__(out, "mean", mean)
+        object.__setattr__(out, "cov", cov)
+        return out
+
     def copy(self) -> GaussianComponent:
         """A deep copy (not validated again)."""
         out = object.__new__(GaussianComponent)
@@ -150,16 +161,18 @@ class ObjectBelief:
 
     @classmethod
     def _unchecked(cls, oid: str, obj_cls: str, mean: np.ndarray, cov: np.ndarray | None, status: str = "tracked",
-                   last_seen: float | None = None, n_obs: int = 0) -> ObjectBelief:
+                   last_seen: float | None = None, n_obs: int = 0, p_seen: float | None = None,
+                   components: tuple[GaussianComponent, ...] = ()) -> ObjectBelief:
         """An ``ObjectBelief`` from values valid by construction (an estimator's own), without validation.
 
         For the library's estimators only: ``mean`` a float (3,) array, ``cov`` a symmetric positive-definite
         float (3, 3) array or None, ``status`` one of :data:`STATUSES`, ``last_seen`` a finite float or None,
-        ``n_obs`` an int.  Arrays are taken as given (not copied).
+        ``n_obs`` an int, ``p_seen`` a float in [0, 1] or None, ``components`` a tuple of components whose
+        weights sum to 1 (or empty).  Arrays are taken as given (not copied).
         """
         out = object.__new__(cls)
         out.__dict__.update(id=oid, cls=obj_cls, mean=mean, cov=cov, status=status, last_seen=last_seen,
-                            n_obs=n_obs, p_seen=None, components=())
+                            n_obs=n_obs, p_seen=p_seen, components=components)
         return out
 
     def copy(self) -> ObjectBelief:

@@ -405,3 +405,27 @@ def test_rendered_view_sees_what_is_ahead_and_not_what_is_behind(flat):
     assert again.p_seen() == ps
     with pytest.raises(InputTypeError, match="rendered_view"):
         HumanBeliefInference(robot, flat, PARAMS, rendered_view=object())
+
+
+def test_a_returned_belief_is_not_changed_by_later_sightings(flat):
+    """``belief()`` builds its mixtures without re-validation; it must still hand out arrays of its own, so a
+    belief taken halfway through the walk stays what it was while the walk goes on and the beliefs change."""
+    tidy, _ = _beliefs()
+    inf = HumanBeliefInference(_robot(), flat, PARAMS)
+    inf.initialize(tidy)
+    walk = _walk()
+    for s in walk[:4]:
+        inf.on_sighting(s)
+    half = inf.belief()
+    frozen = half.to_dict()
+    for s in walk[4:]:
+        inf.on_sighting(s)
+    assert half.to_dict() == frozen
+    assert inf.belief().to_dict() != frozen  # the walk did change the belief
+    b = inf.belief()
+    state = [v for v in vars(inf).values() if isinstance(v, np.ndarray)]
+    arrays = [a for o in b.objects() for c in o.mixture() for a in (c.mean, c.cov)]
+    assert not any(np.shares_memory(a, s) for a in arrays for s in state)  # no view of the inference's state
+    for o in b.objects():  # every object passes the validating constructors unchanged
+        again = ObjectBelief(o.id, o.cls, o.mean, o.cov, o.status, o.last_seen, o.n_obs, o.p_seen, o.components)
+        assert again.to_dict() == o.to_dict()

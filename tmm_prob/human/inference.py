@@ -238,6 +238,9 @@ def human_factor_graph_params(initial_sigma_m: float = 0.05) -> Any:
     )
 
 
+_component = GaussianComponent._unchecked  # the mixtures of belief(): weights in [0, 1], valid covariances
+
+
 class SightingPipeline:
     """What both human-belief pipelines share: the track, the paths, the visibility model and the move bookkeeping.
 
@@ -909,17 +912,20 @@ class HumanBeliefInference(SightingPipeline):
         n = len(self.ids)
         new_mean, new_cov = self._new_places(fg, robot)
         mode_pos = mode.positions(self.ids)
-        same = np.isclose(self._slot_prev_mean, mode_pos).all(axis=1)  # np.allclose per slot
+        # the mixture is built from the estimators' own Gaussians (valid by construction), unchecked, from
+        # arrays of its own: later updates must not change a belief already returned
+        prev_mean, prev_cov = self._slot_prev_mean.copy(), self._slot_prev_cov.copy()
+        same = np.isclose(prev_mean, mode_pos).all(axis=1)  # np.allclose per slot
         comps: list[list[GaussianComponent]] = []
         for k in range(n):
             j = self._source[k]
             if j >= 0 and self._moved[j] and not same[k]:
-                comps.append([GaussianComponent(1.0 - ps[j], self._slot_prev_mean[k], self._slot_prev_cov[k]),
-                              GaussianComponent(ps[j], new_mean[j], new_cov[j])])
+                comps.append([_component(1.0 - ps[j], prev_mean[k], prev_cov[k]),
+                              _component(ps[j], new_mean[j], new_cov[j])])
             elif j >= 0:
-                comps.append([GaussianComponent(1.0, mode_pos[k], new_cov[j])])
+                comps.append([_component(1.0, mode_pos[k], new_cov[j])])
             else:
-                comps.append([GaussianComponent(1.0, self._slot_prev_mean[k], self._slot_prev_cov[k])])
+                comps.append([_component(1.0, prev_mean[k], prev_cov[k])])
         # possibly-seen moved objects: an alternative for the nearest single-component slot of their class
         sources = set(int(j) for j in self._source if j >= 0)
         cand = [j for j in np.argsort(-ps) if self._moved[j] and self.params.w_min <= ps[j] <= 0.5
@@ -931,13 +937,13 @@ class HumanBeliefInference(SightingPipeline):
                 continue
             k = min(slots, key=lambda s: float(np.linalg.norm(comps[s][0].mean - m)))
             base = comps[k][0]
-            comps[k] = [GaussianComponent(1.0 - ps[j], base.mean, base.cov), GaussianComponent(ps[j], m, c)]
+            comps[k] = [_component(1.0 - ps[j], base.mean, base.cov), _component(ps[j], m, c)]
         objs = []
         for k, oid in enumerate(self.ids):
             cs = comps[k]
             top = max(cs, key=lambda c: c.weight)
             f = fg[oid]
-            objs.append(ObjectBelief(oid, self.cls[k], top.mean, top.cov, "tracked", f.last_seen, f.n_obs,
-                                     float(ps[k]), tuple(cs) if len(cs) > 1 else ()))
+            objs.append(ObjectBelief._unchecked(oid, self.cls[k], top.mean, top.cov, "tracked", f.last_seen, f.n_obs,
+                                                float(ps[k]), tuple(cs) if len(cs) > 1 else ()))
         return BeliefState(objs, t=self._t)
 
