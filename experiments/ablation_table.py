@@ -13,6 +13,7 @@ resumes where it stopped.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -25,6 +26,16 @@ from _readme import replace_block  # noqa: E402
 from tmm_prob.cli.common import parse_seeds, run_jobs  # noqa: E402
 from tmm_prob.experiments import RunConfig, ablation_variants, make_jobs, save_rows  # noqa: E402
 from tmm_prob.report import ablation_table, markdown_table  # noqa: E402
+
+
+def _episode_seconds(rows_dir: Path, jobs: list) -> float:
+    """Sum of the saved episodes' own run times (``timings.total`` of each row file), seconds."""
+    total = 0.0
+    for job in jobs:
+        path = rows_dir / f"{job['id']}.json"
+        if path.exists():
+            total += float(json.loads(path.read_text()).get("timings", {}).get("total", 0.0))
+    return total
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,13 +61,15 @@ def main(argv: list[str] | None = None) -> int:
     (out / "table.md").write_text(text + "\n")
     print(text)
     wall = time.perf_counter() - t0
+    episode_s = _episode_seconds(out / "rows", jobs)  # what the episodes cost, also when read back from a resume
     seeds = f"{min(args.seeds)}-{max(args.seeds)}"
     if not args.no_readme:
         replace_block("ablation", "\n".join([
             f"Mean inference error SMCC(β̂_human, β_human) per object, averaged over the episode; ParentsAreOut, "
             f"default household, seeds {seeds} (mean ± std over seeds); `noise_model:paper_like` stands in for the "
             f"paper's OWLv2 detection and RTM+MM pose rows. Produced by "
-            f"`python experiments/ablation_table.py --seeds {seeds}` ({wall / 60:.0f} min on this 2-core machine).",
+            f"`python experiments/ablation_table.py --seeds {seeds}` ({len(jobs)} episodes of 24 variants, "
+            f"{episode_s / 60:.0f} min of episode time on this 2-core machine; this run {wall / 60:.0f} min).",
             "",
             text,
         ]))
