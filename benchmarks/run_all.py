@@ -3,6 +3,7 @@
     python benchmarks/run_all.py              # run all four, then write the table
     python benchmarks/run_all.py --from-results   # only rebuild the table from benchmarks/results/*.json
     python benchmarks/run_all.py --quick      # smoke run (the test suite uses it), README untouched
+    python benchmarks/run_all.py --only sim,pipeline   # run these; the other rows from their saved results
 
 Each figure in the table is a median measured by the named script in one
 run; the table also records the machine's load when the figures were taken.
@@ -124,11 +125,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="smoke-run every benchmark; do not touch the README")
     ap.add_argument("--from-results", action="store_true", help="only rebuild the README table")
     ap.add_argument("--note", default="", help="text added under the table (e.g. the machine's load)")
+    ap.add_argument("--only", default=None, metavar="NAMES",
+                    help=f"comma-separated benchmarks to run (of {', '.join(NAMES)}); the others' rows come from "
+                         "their saved results, where there are any")
     args = ap.parse_args(argv)
+    only = NAMES if args.only is None else tuple(n.strip() for n in args.only.split(",") if n.strip())
+    unknown = sorted(set(only) - set(NAMES))
+    if unknown:
+        ap.error(f"--only: unknown benchmark(s) {unknown}; choose from {list(NAMES)}")
     out_dir = RESULTS / ("quick" if args.quick else "")
     if not args.from_results:
         out_dir.mkdir(parents=True, exist_ok=True)
-        for name in NAMES:
+        for name in only:
             argv_b = ["--out", str(out_dir / f"bench_{name}.json")] + (["--quick"] if args.quick else [])
             _load_module(name).main(argv_b)
     results = {n: json.loads((out_dir / f"bench_{n}.json").read_text())

@@ -16,3 +16,15 @@ def test_table_from_benchmark_results(tmp_path):
     lines = text.splitlines()
     assert len(lines) == 4
     assert "| yes |" in lines[2] and "| **no** |" in lines[3]
+
+
+def test_only_rejects_unknown_names_before_running_anything(capsys):
+    import pytest
+
+    spec = importlib.util.spec_from_file_location("run_all", ROOT / "benchmarks" / "run_all.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    with pytest.raises(SystemExit) as e:
+        mod.main(["--only", "sim,warp_drive", "--quick"])
+    assert e.value.code == 2
+    assert "warp_drive" in capsys.readouterr().err
