@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     text = markdown_table(heads, cells)
     (out / "table.md").write_text(text + "\n")
     print(text)
-    wall = time.perf_counter() - t0
+    print(f"this run: {(time.perf_counter() - t0) / 60:.1f} min")
     episode_s = _episode_seconds(out / "rows", jobs)  # what the episodes cost, also when read back from a resume
     seeds = f"{min(args.seeds)}-{max(args.seeds)}"
     if not args.no_readme:
@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
             f"default household, seeds {seeds} (mean ± std over seeds); `noise_model:paper_like` stands in for the "
             f"paper's OWLv2 detection and RTM+MM pose rows. Produced by "
             f"`python experiments/ablation_table.py --seeds {seeds}` ({len(jobs)} episodes of 24 variants, "
-            f"{episode_s / 60:.0f} min of episode time on this 2-core machine; this run {wall / 60:.0f} min).",
+            f"{episode_s / 60:.0f} min of episode time on this 2-core machine).",
             "",
             text,
         ]))
