@@ -310,7 +310,8 @@ def _hpd_levels(pairs: list[tuple[ObjectBelief, np.ndarray]], rng: np.random.Gen
             single_cov.append(cov[0])
             continue
         k = rng.choice(len(w), size=n_samples, p=w)
-        samples = mu[k] + np.einsum("nij,nj->ni", np.linalg.cholesky(cov[k]), rng.standard_normal((n_samples, 3)))
+        # one Cholesky factor per component, indexed per sample (the same factors as factorising every sample's)
+        samples = mu[k] + np.einsum("nij,nj->ni", np.linalg.cholesky(cov)[k], rng.standard_normal((n_samples, 3)))
         out[i] = float(np.mean(_log_density(samples, w, mu, cov) >= _log_density(x, w, mu, cov)[0]))
     if single_idx:
         from ._chi2 import chi2_cdf
