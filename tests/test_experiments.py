@@ -171,3 +171,22 @@ def test_notebook_makes_its_sweep_on_a_fresh_clone_and_shows_its_figure(tmp_path
     assert "1-sigma" in text
     figure = next(c for c in nb.cells if c.get("id") == "figure")
     assert any("image/png" in o.get("data", {}) for o in figure.outputs)  # drawn inline, not into Agg
+
+
+def test_render_threads_change_no_image_and_are_validated():
+    """The simulator's ray casts on several threads give the same images (a single-episode run uses the cores)."""
+    from tmm_prob.errors import ValidationError
+    from tmm_prob.experiments import default_render_threads, run_variants
+    from tmm_prob.sim.render import RenderParams
+    from tmm_prob.sim.simulator import SimParams, simulate
+
+    a = simulate("ParentsAreOut", seed=3, duration_s=1.5, params=SimParams(render=RenderParams(nthreads=1)))
+    b = simulate("ParentsAreOut", seed=3, duration_s=1.5, params=SimParams(render=RenderParams(nthreads=2)))
+    for x, y in zip(a.steps, b.steps):
+        assert np.array_equal(x.robot_frame.depth, y.robot_frame.depth)
+        assert np.array_equal(x.robot_frame.instance, y.robot_frame.instance)
+        assert x.visible_to_person == y.visible_to_person
+    assert 1 <= default_render_threads() <= 4 and default_render_threads(1) == 1
+    with pytest.raises(ValidationError, match="render_threads"):
+        run_variants(RunConfig(duration_s=1.0), [Variant("deterministic", "ground_truth", "ground_truth", "none")],
+                     render_threads=0)

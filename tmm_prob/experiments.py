@@ -59,6 +59,7 @@ __all__ = [
     "run_episode",
     "run_comparison",
     "run_variants",
+    "default_render_threads",
     "load_result",
     "RESULT_FORMAT_VERSION",
     "ablation_variants",
@@ -640,11 +641,23 @@ def _checkpoint_steps(n_steps: int, k: int) -> list[int]:
 # --------------------------------------------------------------------------------------------
 # Running
 # --------------------------------------------------------------------------------------------
+def default_render_threads(limit: int = 4) -> int:
+    """Threads for the simulator's ray casts in a single-episode run: this machine's cores, at most ``limit``.
+
+    A sweep's workers each render with one thread (the cores go to the episodes); one episode on its own may
+    use the machine.  Ray casting is exact per ray, so the images do not depend on the number.
+    """
+    import os
+
+    return max(1, min(int(limit), os.cpu_count() or 1))
+
+
 def run_variants(
     config: RunConfig,
     variants: Sequence[Variant],
     progress: Callable[[Iterable], Iterable] | None = None,
     episode: Any | None = None,
+    render_threads: int = 1,
 ) -> EpisodeResult:
     """Simulate (or replay) one episode and feed it to every variant.
 
@@ -657,6 +670,9 @@ def run_variants(
         Wraps the step iterator (e.g. ``tqdm``); the CLI passes a progress bar.
     episode : Episode, optional
         A stored episode (:func:`tmm_prob.sim.load_episode`, with frames) to replay instead of simulating.
+    render_threads : int
+        Threads the simulator's ray casts may use (:class:`~tmm_prob.sim.render.RenderParams` ``nthreads``;
+        the images are the same for any number; :func:`default_render_threads` for a run on its own).
 
     Returns
     -------
@@ -671,10 +687,18 @@ def run_variants(
     variants = list(dict.fromkeys(variants))
     if not variants:
         raise ValidationError("variants must not be empty")
+    render_threads = check_int(render_threads, "render_threads", 1)
     check_perception(config, variants)
     t_start = time.perf_counter()
     if episode is None:
-        stream = iter_episode(config.scenario, config.seed, config.household, config.duration_s, config.rate_hz)
+        from dataclasses import replace as _replace
+
+        from .sim.simulator import SimParams
+
+        sim = SimParams()
+        sim = _replace(sim, render=_replace(sim.render, nthreads=render_threads))
+        stream = iter_episode(config.scenario, config.seed, config.household, config.duration_s, config.rate_hz,
+                              params=sim)
         n_steps = stream.n_steps
         steps: Iterable = stream
     else:
@@ -868,11 +892,13 @@ def run_episode(config: RunConfig, estimator: str = "factor_graph", perception: 
 
 
 def run_comparison(config: RunConfig, perception: str = "ground_truth", pose: str | None = None,
-                   trajectory: str = "astar", progress: Callable[[Iterable], Iterable] | None = None
-                   ) -> EpisodeResult:
-    """Both estimators side by side on identical frames, observations and sightings."""
+                   trajectory: str = "astar", progress: Callable[[Iterable], Iterable] | None = None,
+                   render_threads: int = 1) -> EpisodeResult:
+    """Both estimators side by side on identical frames, observations and sightings (``render_threads``: see
+    :func:`run_variants`)."""
     pose = perception if pose is None else pose
-    return run_variants(config, [Variant(e, perception, pose, trajectory) for e in ESTIMATORS], progress)
+    return run_variants(config, [Variant(e, perception, pose, trajectory) for e in ESTIMATORS], progress,
+                        render_threads=render_threads)
 
 
 # --------------------------------------------------------------------------------------------
