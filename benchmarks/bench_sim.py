@@ -10,7 +10,9 @@ Two figures:
   default adaptive sampling (``block_px=2``, exact on planar faces) and for
   casting every pixel (``block_px=1``).  Target: >= 100 frames/s per agent.
 * **episode** — wall time to simulate a 60 s ParentsAreOut episode at 10 Hz
-  with both agents' frames rendered and kept.  Target: < 20 s.
+  with both agents' frames rendered and kept, ray casting on one thread (as a sweep's worker does) and on
+  the machine's cores (:func:`~tmm_prob.experiments.default_render_threads`, as ``tmm-prob demo`` does; the
+  images are the same).  Target: <= 8 s.
 
 Both wall-clock and process CPU time are reported: on a shared machine the
 CPU time is the fairer per-core figure.
@@ -44,7 +46,7 @@ from tmm_prob.sim.render import Renderer, RenderParams  # noqa: E402
 from tmm_prob.world.geometry import CameraIntrinsics, camera_pose  # noqa: E402
 
 TARGET_FPS = 100.0
-TARGET_EPISODE_S = 20.0
+TARGET_EPISODE_S = 8.0  # the speed issue: the 60 s episode simulated in at most 8 s
 
 
 def _views(n: int, seed: int) -> list[tuple[np.ndarray, object]]:
@@ -96,10 +98,15 @@ def bench_render(block_px: int, n_views: int, repeats: int, seed: int) -> dict:
     }
 
 
-def bench_episode(duration_s: float, seed: int) -> dict:
+def bench_episode(duration_s: float, seed: int, nthreads: int = 1) -> dict:
+    from tmm_prob.sim.render import RenderParams
+    from tmm_prob.sim.simulator import SimParams
+
+    params = SimParams(render=RenderParams(nthreads=nthreads))
     t0, c0 = time.perf_counter(), time.process_time()
-    ep = simulate("ParentsAreOut", seed=seed, duration_s=duration_s, rate_hz=10.0, render=True)
+    ep = simulate("ParentsAreOut", seed=seed, duration_s=duration_s, rate_hz=10.0, render=True, params=params)
     return {
+        "render_threads": nthreads,
         "scenario": "ParentsAreOut",
         "duration_s": duration_s,
         "rate_hz": 10.0,
@@ -115,6 +122,10 @@ def run(quick: bool = False, seed: int = 0) -> dict:
     n_views, repeats, duration = (6, 1, 3.0) if quick else (40, 5, 60.0)
     render = {f"block_px={b}": bench_render(b, n_views, repeats, seed) for b in (2, 1)}
     episode = bench_episode(duration, seed)
+    from tmm_prob.experiments import default_render_threads
+
+    threads = default_render_threads()
+    episode_threads = bench_episode(duration, seed, threads) if threads > 1 else None
     scale = 60.0 / duration
     result = {
         "benchmark": "bench_sim",
@@ -123,13 +134,14 @@ def run(quick: bool = False, seed: int = 0) -> dict:
         "image": [320, 240],
         "render": render,
         "episode": episode,
+        "episode_threads": episode_threads,
         "episode_60s_estimate_wall_s": episode["wall_s"] * scale,
         "targets": {"render_fps_per_agent": TARGET_FPS, "episode_60s_wall_s": TARGET_EPISODE_S},
         "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine(),
                     "cpus": os.cpu_count(), "load_avg_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None},
     }
     result["meets_render_target"] = render["block_px=2"]["fps_wall"] >= TARGET_FPS
-    result["meets_episode_target"] = result["episode_60s_estimate_wall_s"] < TARGET_EPISODE_S
+    result["meets_episode_target"] = result["episode_60s_estimate_wall_s"] <= TARGET_EPISODE_S
     return result
 
 
@@ -147,8 +159,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"episode ParentsAreOut {e['duration_s']:g} s at 10 Hz: {e['wall_s']:.1f} s wall, {e['cpu_s']:.1f} s CPU "
           f"(60 s estimate {result['episode_60s_estimate_wall_s']:.1f} s); person visible in "
           f"{100 * e['person_visible_fraction']:.0f} % of robot frames")
+    if result["episode_threads"]:
+        et = result["episode_threads"]
+        print(f"the same on {et['render_threads']} threads: {et['wall_s']:.1f} s wall, {et['cpu_s']:.1f} s CPU")
     print(f"targets: render >= {TARGET_FPS:g} fps per agent: {'met' if result['meets_render_target'] else 'NOT met'}; "
-          f"60 s episode < {TARGET_EPISODE_S:g} s: {'met' if result['meets_episode_target'] else 'NOT met'} "
+          f"60 s episode <= {TARGET_EPISODE_S:g} s: {'met' if result['meets_episode_target'] else 'NOT met'} "
           f"(load average {result['machine']['load_avg_1min']})")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))

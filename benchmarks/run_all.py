@@ -21,6 +21,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 NAMES = ("sim", "perception", "factor_graph", "human", "long_run", "pipeline", "learned")
+SIM_EPISODE_TARGET_S = 8.0  # the speed issue's target for simulating the 60 s episode
 
 
 def _load_module(name: str):
@@ -44,9 +45,14 @@ def table(results: dict[str, dict]) -> str:
         add("render 320×240 RGB-D + instance ids, one thread", f"{r['median_ms_wall']:.1f} ms ({r['fps_wall']:.0f} frames/s)",
             "≥ 100 frames/s per agent", r["fps_wall"] >= 100, "python benchmarks/bench_sim.py")
         e = s["episode"]
-        add("simulate a 60 s ParentsAreOut episode at 10 Hz, both agents' frames",
-            f"{e['wall_s']:.1f} s wall ({e['cpu_s']:.1f} s CPU)", "< 20 s", e["wall_s"] < 20,
-            "python benchmarks/bench_sim.py")
+        add("simulate a 60 s ParentsAreOut episode at 10 Hz, both agents' frames, one thread",
+            f"{e['wall_s']:.1f} s wall ({e['cpu_s']:.1f} s CPU)", f"≤ {SIM_EPISODE_TARGET_S:g} s",
+            e["wall_s"] <= SIM_EPISODE_TARGET_S, "python benchmarks/bench_sim.py")
+        et = s.get("episode_threads")
+        if et:
+            add(f"the same episode, ray casts on {et['render_threads']} threads (as `tmm-prob demo`; same images)",
+                f"{et['wall_s']:.1f} s wall ({et['cpu_s']:.1f} s CPU)", f"≤ {SIM_EPISODE_TARGET_S:g} s",
+                et["wall_s"] <= SIM_EPISODE_TARGET_S, "python benchmarks/bench_sim.py")
     p = results.get("perception")
     if p:
         for name, b in p["backends"].items():

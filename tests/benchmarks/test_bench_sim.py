@@ -20,5 +20,7 @@ def test_bench_sim_quick(tmp_path):
     for b in r["render"].values():
         assert b["frames"] == 6 and b["median_ms_wall"] > 0 and b["fps_wall"] > 0
     assert r["render"]["block_px=2"]["rays_per_frame"] < r["render"]["block_px=1"]["rays_per_frame"] == 320 * 240
-    assert r["episode"]["steps"] == 30 and r["episode"]["wall_s"] > 0
+    assert r["episode"]["steps"] == 30 and r["episode"]["wall_s"] > 0 and r["episode"]["render_threads"] == 1
+    et = r["episode_threads"]  # on a machine with more than one core, the episode again on its cores
+    assert et is None or (et["steps"] == 30 and et["render_threads"] > 1)
     assert isinstance(r["meets_render_target"], bool) and isinstance(r["meets_episode_target"], bool)
