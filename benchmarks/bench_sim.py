@@ -38,11 +38,13 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from tmm_prob.experiments import default_render_threads  # noqa: E402
 from tmm_prob.sim import load_household, simulate  # noqa: E402
 from tmm_prob.sim.mesh import concatenate_meshes  # noqa: E402
 from tmm_prob.sim.objects import place_tidy  # noqa: E402
 from tmm_prob.sim.person import PersonPose, person_mesh  # noqa: E402
 from tmm_prob.sim.render import Renderer, RenderParams  # noqa: E402
+from tmm_prob.sim.simulator import SimParams  # noqa: E402
 from tmm_prob.world.geometry import CameraIntrinsics, camera_pose  # noqa: E402
 
 TARGET_FPS = 100.0
@@ -99,9 +101,6 @@ def bench_render(block_px: int, n_views: int, repeats: int, seed: int) -> dict:
 
 
 def bench_episode(duration_s: float, seed: int, nthreads: int = 1) -> dict:
-    from tmm_prob.sim.render import RenderParams
-    from tmm_prob.sim.simulator import SimParams
-
     params = SimParams(render=RenderParams(nthreads=nthreads))
     t0, c0 = time.perf_counter(), time.process_time()
     ep = simulate("ParentsAreOut", seed=seed, duration_s=duration_s, rate_hz=10.0, render=True, params=params)
@@ -122,8 +121,6 @@ def run(quick: bool = False, seed: int = 0) -> dict:
     n_views, repeats, duration = (6, 1, 3.0) if quick else (40, 5, 60.0)
     render = {f"block_px={b}": bench_render(b, n_views, repeats, seed) for b in (2, 1)}
     episode = bench_episode(duration, seed)
-    from tmm_prob.experiments import default_render_threads
-
     threads = default_render_threads()
     episode_threads = bench_episode(duration, seed, threads) if threads > 1 else None
     scale = 60.0 / duration

@@ -13,7 +13,6 @@ resumes where it stopped.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -24,18 +23,14 @@ sys.path.insert(0, str(ROOT / "experiments"))
 from _readme import replace_block  # noqa: E402
 
 from tmm_prob.cli.common import parse_seeds, run_jobs  # noqa: E402
-from tmm_prob.experiments import RunConfig, ablation_variants, make_jobs, save_rows  # noqa: E402
+from tmm_prob.experiments import RunConfig, ablation_variants, finished_job, make_jobs, save_rows  # noqa: E402
 from tmm_prob.report import ablation_table, markdown_table  # noqa: E402
 
 
 def _episode_seconds(rows_dir: Path, jobs: list) -> float:
-    """Sum of the saved episodes' own run times (``timings.total`` of each row file), seconds."""
-    total = 0.0
-    for job in jobs:
-        path = rows_dir / f"{job['id']}.json"
-        if path.exists():
-            total += float(json.loads(path.read_text()).get("timings", {}).get("total", 0.0))
-    return total
+    """Sum of the finished episodes' own run times (``timings.total`` of each saved record), seconds."""
+    records = (finished_job(rows_dir, job) for job in jobs)
+    return sum(float(r.get("timings", {}).get("total", 0.0)) for r in records if r is not None)
 
 
 def main(argv: list[str] | None = None) -> int:

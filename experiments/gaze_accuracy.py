@@ -18,7 +18,7 @@ camera) and
 Usage::
 
     python experiments/gaze_accuracy.py --seeds 0-3                 # training seeds
-    python experiments/gaze_accuracy.py --seeds 0-3 --readme-block gaze_accuracy
+    python experiments/gaze_accuracy.py --seeds 20-39 --out results/gaze_accuracy_eval --readme-block gaze_accuracy
     python experiments/gaze_accuracy.py --quick
 
 Prints a Markdown table (median and 90th percentile of the absolute angle, degrees) and writes ``summary.json``
@@ -42,6 +42,7 @@ for _p in (ROOT, Path(__file__).resolve().parent):
     if str(_p) not in sys.path:
         sys.path.insert(0, str(_p))
 
+from tmm_prob.cli.common import parse_seeds  # noqa: E402
 from tmm_prob.perception import GroundTruthPerception, NoiseModelPerception, PersonParams  # noqa: E402
 from tmm_prob.perception.ground_truth import GroundTruthParams  # noqa: E402
 from tmm_prob.perception.person import LEFT_EAR, RIGHT_EAR  # noqa: E402
@@ -129,7 +130,8 @@ def markdown(summary: dict, command: str, seeds: str, duration_s: float, ear_tol
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", default="0-3", help="e.g. 0-3 or 1,4,7 (training seeds: 0-9)")
+    parser.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-3"),
+                        help="e.g. 0-3 or 1,4,7 (training seeds: 0-9)")
     parser.add_argument("--duration", type=float, default=30.0, help="episode length, seconds")
     parser.add_argument("--ear-tolerance", type=float, default=0.11,
                         help="occlusion tolerance of the face keypoints for the ear line, metres (default 0.11: "
@@ -141,15 +143,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.ear_tolerance <= 0 or not math.isfinite(args.ear_tolerance):
         parser.error(f"--ear-tolerance must be a positive number of metres, got {args.ear_tolerance!r}")
-    seeds_text, duration = ("0", 5.0) if args.quick else (args.seeds, args.duration)
-    try:
-        if "-" in seeds_text:
-            lo, hi = seeds_text.split("-")
-            seeds = list(range(int(lo), int(hi) + 1))
-        else:
-            seeds = [int(x) for x in seeds_text.split(",")]
-    except ValueError:
-        parser.error(f"--seeds must look like 0-3 or 1,4,7, got {seeds_text!r}")
+    seeds, duration = ([0], 5.0) if args.quick else (args.seeds, args.duration)
+    contiguous = len(seeds) > 1 and seeds == list(range(seeds[0], seeds[-1] + 1))
+    seeds_text = f"{seeds[0]}-{seeds[-1]}" if contiguous else ",".join(map(str, seeds))
     episodes = [measure_episode(s, duration, args.ear_tolerance) for s in seeds]
     summary = summarise(episodes)
     command = ("python experiments/gaze_accuracy.py " + shlex.join(sys.argv[1:] if argv is None else argv)).strip()

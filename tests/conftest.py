@@ -64,3 +64,15 @@ def tiny_learned_models(tmp_path_factory):
     from tmm_prob.perception.learned.tiny import save_tiny_models
 
     return save_tiny_models(tmp_path_factory.mktemp("learned_models"))
+
+
+def load_script(relative_path: str):
+    """Import a script of the repository (``experiments/…``, ``benchmarks/…``) as a module, without running it."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / relative_path
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,14 +11,11 @@ import pytest
 from tmm_prob.belief import BeliefState, ObjectBelief
 from tmm_prob.metrics import smcc_per_object
 
-ROOT = Path(__file__).resolve().parents[1]
+from .conftest import load_script
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("error_breakdown", ROOT / "experiments" / "error_breakdown.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("experiments/error_breakdown.py")
 
 
 def _belief(rows) -> BeliefState:

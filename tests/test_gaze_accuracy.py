@@ -1,21 +1,16 @@
 """experiments/gaze_accuracy.py: the ear-line direction and a quick run."""
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from .conftest import load_script
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("gaze_accuracy", ROOT / "experiments" / "gaze_accuracy.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("experiments/gaze_accuracy.py")
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.7, -2.5, 3.0])

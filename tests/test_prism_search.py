@@ -2,23 +2,18 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
+
+from .conftest import load_script
 
 pytest.importorskip("gtsam")
 pytest.importorskip("open3d")
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def _module():
-    spec = importlib.util.spec_from_file_location("prism_search", ROOT / "experiments" / "prism_search.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("experiments/prism_search.py")
 
 
 def test_the_search_refuses_evaluation_seeds():
