@@ -1,6 +1,6 @@
 """Run every benchmark (or read their last results) and write the README's speed table.
 
-    python benchmarks/run_all.py              # run all four, then write the table
+    python benchmarks/run_all.py              # run every benchmark, then write the table
     python benchmarks/run_all.py --from-results   # only rebuild the table from benchmarks/results/*.json
     python benchmarks/run_all.py --quick      # smoke run (the test suite uses it), README untouched
     python benchmarks/run_all.py --only sim,pipeline   # run these; the other rows from their saved results
@@ -20,7 +20,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-NAMES = ("sim", "perception", "factor_graph", "human", "long_run", "pipeline", "learned")
+NAMES = ("sim", "perception", "factor_graph", "human", "human_scale", "long_run", "pipeline", "demo", "learned")
 SIM_EPISODE_TARGET_S = 8.0  # the speed issue's target for simulating the 60 s episode
 
 
@@ -95,6 +95,17 @@ def table(results: dict[str, dict]) -> str:
             add(f"view rendered from the house mesh under {h['gaze_hypotheses']} gaze hypotheses, per sample "
                 f"({h['rendered_view_pairs_per_sample']:.0f} candidate objects)",
                 f"{h['rendered_view_ms_per_sample']:.2f} ms", "–", None, "python benchmarks/bench_human.py")
+    hs = results.get("human_scale")
+    if hs:
+        for row in hs["rows"]:
+            n = row["objects"]
+            target = f"≤ {hs['target_ms_1000']:g} ms" if n == 1000 else "–"
+            add(f"human inference per sighting, {n:,} objects in the robot's map ({hs['duration_s']:g} s ParentsAreOut, "
+                f"{hs['grid_resolution_m']:g} m grid, robot map held fixed)",
+                f"{row['prob_median_ms']:.1f} ms ({row['ratio']:.2f} × the deterministic baseline's "
+                f"{row['det_median_ms']:.1f} ms, same run)", target,
+                (row["prob_median_ms"] <= hs["target_ms_1000"]) if n == 1000 else None,
+                "python benchmarks/bench_human_scale.py")
     lr = results.get("long_run")
     if lr:
         add(f"whole pipeline, {lr['duration_s']:.0f} s CleanUp at {lr['rate_hz']:g} Hz: RSS growth, first 10 % to the end",
@@ -113,6 +124,13 @@ def table(results: dict[str, dict]) -> str:
         st = pl["stages_s"]
         add(f"one {pl['duration_s']:g} s ParentsAreOut episode, both pipelines and the per-frame metrics "
             "(stages in docs/profile.md)", f"{st['total']:.1f} s wall", "–", None, "python benchmarks/bench_pipeline.py")
+    de = results.get("demo")
+    if de:
+        add("`tmm-prob demo` end to end (60 s ParentsAreOut simulated, both estimators, report written)"
+            if not de["quick"] else f"`tmm-prob demo --duration {de['duration_s']:g}` end to end",
+            f"{de['median_wall_s']:.1f} s wall (median of {de['repeats']}; episode loop {de['median_loop_s']:.1f} s)",
+            f"≤ {de['target_s']:g} s" if not de["quick"] else "–", None if de["quick"] else de["meets_target"],
+            "python benchmarks/bench_demo.py")
     le = results.get("learned")
     if le and not le.get("skipped"):
         w, hgt = le["image"]

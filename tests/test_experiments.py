@@ -190,3 +190,22 @@ def test_render_threads_change_no_image_and_are_validated():
     with pytest.raises(ValidationError, match="render_threads"):
         run_variants(RunConfig(duration_s=1.0), [Variant("deterministic", "ground_truth", "ground_truth", "none")],
                      render_threads=0)
+
+
+def test_simulating_in_a_child_process_changes_no_result():
+    """A single-episode run simulates beside the estimation (sim_process); every per-frame figure is the same."""
+    from tmm_prob.experiments import default_sim_process, run_comparison
+
+    config = RunConfig(scenario="CleanUp", seed=6, duration_s=3.0, metrics_every=3)
+    a = run_comparison(config)
+    b = run_comparison(config, sim_process=True)
+    skip = {"robot_update_ms", "human_update_ms"}  # timings
+    for name, va in a.variants.items():
+        vb = b.variants[name]
+        for col, values in va.frames.items():
+            if col not in skip:
+                assert np.array_equal(np.asarray(values, float), np.asarray(vb.frames[col], float), equal_nan=True), col
+        assert va.beliefs["human_inferred"].to_dict() == vb.beliefs["human_inferred"].to_dict()
+        assert va.stats == vb.stats
+    assert a.sim_events == b.sim_events and a.sim_stats == b.sim_stats
+    assert isinstance(default_sim_process(), bool)

@@ -652,12 +652,21 @@ def default_render_threads(limit: int = 4) -> int:
     return max(1, min(int(limit), os.cpu_count() or 1))
 
 
+def default_sim_process() -> bool:
+    """Whether a single-episode run simulates in a child process (:func:`run_variants` ``sim_process``): when
+    this machine has a second core for it."""
+    import os
+
+    return (os.cpu_count() or 1) > 1
+
+
 def run_variants(
     config: RunConfig,
     variants: Sequence[Variant],
     progress: Callable[[Iterable], Iterable] | None = None,
     episode: Any | None = None,
     render_threads: int = 1,
+    sim_process: bool = False,
 ) -> EpisodeResult:
     """Simulate (or replay) one episode and feed it to every variant.
 
@@ -673,6 +682,10 @@ def run_variants(
     render_threads : int
         Threads the simulator's ray casts may use (:class:`~tmm_prob.sim.render.RenderParams` ``nthreads``;
         the images are the same for any number; :func:`default_render_threads` for a run on its own).
+    sim_process : bool
+        Simulate in a child process (:class:`~tmm_prob.sim.process.ProcessEpisodeStream`), so that the
+        simulation runs on another core beside the estimation; the steps, and so every result, are the same.
+        For a run on its own; a sweep's workers already fill the cores.
 
     Returns
     -------
@@ -697,8 +710,15 @@ def run_variants(
 
         sim = SimParams()
         sim = _replace(sim, render=_replace(sim.render, nthreads=render_threads))
-        stream = iter_episode(config.scenario, config.seed, config.household, config.duration_s, config.rate_hz,
-                              params=sim)
+        if sim_process:
+            from .sim.process import ProcessEpisodeStream
+
+            # the estimators read only the robot's frames
+            stream = ProcessEpisodeStream(config.scenario, config.seed, config.household, config.duration_s,
+                                          config.rate_hz, params=sim, agents=("robot",))
+        else:
+            stream = iter_episode(config.scenario, config.seed, config.household, config.duration_s,
+                                  config.rate_hz, params=sim)
         n_steps = stream.n_steps
         steps: Iterable = stream
     else:
@@ -893,12 +913,12 @@ def run_episode(config: RunConfig, estimator: str = "factor_graph", perception: 
 
 def run_comparison(config: RunConfig, perception: str = "ground_truth", pose: str | None = None,
                    trajectory: str = "astar", progress: Callable[[Iterable], Iterable] | None = None,
-                   render_threads: int = 1) -> EpisodeResult:
-    """Both estimators side by side on identical frames, observations and sightings (``render_threads``: see
-    :func:`run_variants`)."""
+                   render_threads: int = 1, sim_process: bool = False) -> EpisodeResult:
+    """Both estimators side by side on identical frames, observations and sightings (``render_threads`` and
+    ``sim_process``: see :func:`run_variants`)."""
     pose = perception if pose is None else pose
     return run_variants(config, [Variant(e, perception, pose, trajectory) for e in ESTIMATORS], progress,
-                        render_threads=render_threads)
+                        render_threads=render_threads, sim_process=sim_process)
 
 
 # --------------------------------------------------------------------------------------------

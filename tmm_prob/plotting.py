@@ -298,12 +298,21 @@ def plot_calibration(
     return ax
 
 
-def save_figure(fig: Any, path: str | Path, formats: Sequence[str] = ("png", "pdf"), dpi: int = 130) -> list[Path]:
-    """Save ``fig`` as ``path`` with each suffix in ``formats``; returns the written paths."""
+def save_figure(fig: Any, path: str | Path, formats: Sequence[str] = ("png", "pdf"), dpi: int = 130,
+                tight: bool | None = None) -> list[Path]:
+    """Save ``fig`` as ``path`` with each suffix in ``formats``; returns the written paths.
+
+    ``tight`` crops to the drawn artists (``bbox_inches="tight"``, a second layout pass per file); by default
+    only figures without a constrained layout are cropped, since that layout already fills the canvas.
+    """
     path = Path(path)
+    if tight is None:
+        from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+        tight = not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
     out = []
     for fmt in formats:
         p = path.with_suffix("." + fmt)
-        fig.savefig(p, dpi=dpi, bbox_inches="tight")
+        fig.savefig(p, dpi=dpi, bbox_inches="tight" if tight else None)
         out.append(p)
     return out

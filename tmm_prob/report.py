@@ -680,7 +680,7 @@ def _write_report_files(result: EpisodeResult, out: Path, title: str | None) -> 
     calibration = None
     if prob is not None:
         fig = _calibration_figure(prob, result)
-        calibration = save_figure(fig, out / "calibration")[0].name
+        calibration = save_figure(fig, out / "calibration", tight=True)[0].name  # its legend is under the axes
         plt.close(fig)
 
     rows = result.summary()

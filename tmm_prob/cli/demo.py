@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..experiments import RESULT_KINDS, RunConfig, default_render_threads, run_comparison
+from ..experiments import RESULT_KINDS, RunConfig, default_render_threads, default_sim_process, run_comparison
 from ..report import markdown_table, summary_table, write_report
 from .common import add_output_args, check_out, progress_bar
 
@@ -22,7 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     config = RunConfig(scenario="ParentsAreOut", seed=args.seed, duration_s=args.duration, curve_every=2, metrics_every=10)
     check_out(args, RESULT_KINDS, config)
-    result = run_comparison(config, progress=progress_bar("demo"), render_threads=default_render_threads())
+    result = run_comparison(config, progress=progress_bar("demo"), render_threads=default_render_threads(),
+                            sim_process=default_sim_process())
     out = write_report(result, args.out, overwrite=args.overwrite)
     heads, cells = summary_table(result.summary())
     print(markdown_table(heads, cells))

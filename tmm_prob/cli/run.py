@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 
 from ..errors import ValidationError
-from ..experiments import ESTIMATORS, RESULT_KINDS, RunConfig, Variant, default_render_threads, run_variants
+from ..experiments import (ESTIMATORS, RESULT_KINDS, RunConfig, Variant, default_render_threads, default_sim_process,
+                           run_variants)
 from ..report import markdown_table, summary_table, write_report
 from .common import (
     add_episode_args,
@@ -97,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     variants = [Variant(e, args.perception, pose, args.trajectory) for e in names]
     check_out(args, RESULT_KINDS, config)
     result = run_variants(config, variants, progress=progress_bar(args.command), episode=load(),
-                          render_threads=default_render_threads())
+                          render_threads=default_render_threads(), sim_process=default_sim_process())
     if args.command == "compare":
         out = write_report(result, args.out, overwrite=args.overwrite)
     else:

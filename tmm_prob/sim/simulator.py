@@ -218,6 +218,8 @@ class EpisodeStream:
         for k, o in enumerate(self.layout.objects):
             self._inst_to_idx[o.instance] = k
         self._started = False
+        # the person's camera in colour (a child process streaming only the robot's frames turns it off)
+        self._person_rgb = True
 
     # Set-up ---------------------------------------------------------------------------
     def _shuffle(self) -> None:
@@ -466,7 +468,7 @@ class EpisodeStream:
                                 if w == who] for who in ("person", "robot")}
             # person's camera: the robot's carried objects, not the person's own body or hands
             person_view = renderer._render(cam, T_person, concatenate_meshes(carried_by["robot"]) if carried_by["robot"]
-                                          else None, rgb=self.render)
+                                          else None, rgb=self.render and self._person_rgb)
             robot_frame = None
             dyn = concatenate_meshes([person_body] + carried_by["person"]) if carried_by["person"] else person_body
             if self.render:
