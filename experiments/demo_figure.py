@@ -19,7 +19,7 @@ sys.path.insert(0, str(ROOT / "experiments"))
 
 from _readme import replace_block  # noqa: E402
 
-from tmm_prob.experiments import RunConfig, run_comparison  # noqa: E402
+from tmm_prob.experiments import RunConfig, default_render_threads, default_sim_process, run_comparison  # noqa: E402
 from tmm_prob.report import episode_line, markdown_table, summary_table, write_report  # noqa: E402
 
 
@@ -31,7 +31,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-readme", action="store_true", help="do not touch README.md / docs/")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    result = run_comparison(RunConfig(seed=args.seed, duration_s=args.duration, curve_every=2, metrics_every=10))
+    # as `tmm-prob demo` runs it: ray casts on the cores, the simulation in a child process (same results)
+    result = run_comparison(RunConfig(seed=args.seed, duration_s=args.duration, curve_every=2, metrics_every=10),
+                            render_threads=default_render_threads(), sim_process=default_sim_process())
     out = write_report(result, args.out, overwrite=True)
     wall = time.perf_counter() - t0
     heads, cells = summary_table(result.summary())

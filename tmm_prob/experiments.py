@@ -43,7 +43,7 @@ import numpy as np
 
 from .belief import BeliefState, load_belief, save_belief
 from .errors import FormatError, ValidationError
-from .estimators.base import UpdateResult
+from .estimators.base import UpdateResult, read_belief
 from .metrics import coverage, expected_smcc, gospa, nees, predicted_smcc, smcc_per_object
 from .validation import check_int
 from .world.occupancy import OccupancyGrid, load_map, save_map
@@ -850,7 +850,7 @@ def run_variants(
                 continue
             key = (v.estimator, v.detection)
             if key not in robot_scored:
-                b = robots[key].belief()
+                b = read_belief(robots[key])  # scored now; a checkpoint keeps a copy
                 robot_scored[key] = (b, smcc_per_object(b, step.true_state))
             robot_b, robot_smcc = robot_scored[key]
             human_b = h.belief()
@@ -872,7 +872,7 @@ def run_variants(
             f["predicted_smcc_inference_mean"].append(pm)
             f["predicted_smcc_inference_std"].append(ps)
             if k in cps:
-                checkpoints[v].append({"t": t, "robot": robot_b, "human_inferred": human_b})
+                checkpoints[v].append({"t": t, "robot": robot_b.copy(), "human_inferred": human_b})
         if k in cps:
             truth_cps.append({"t": t, "true": step.true_state.copy(), "human_true": step.person_belief.copy()})
         t_metrics += time.perf_counter() - t0

@@ -17,6 +17,7 @@ SMCC assignment within each class, which forgives swapped instances.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -72,24 +73,28 @@ def _batched_costs(
 
     ``pa`` has shape (S, N, 3) (S samples of the first set), ``pb`` (M, 3).
     Classes of up to four instances per side with equal counts are solved
-    exactly by enumerating all matchings, vectorised over the samples (one
-    instance: the distance; two: the cheaper of two pairings; ...); larger or
-    unequal classes go through ``linear_sum_assignment`` per sample.
+    exactly by enumerating all matchings, vectorised over the samples and over
+    all classes of one size (one instance: the distance; two: the cheaper of
+    two pairings; ...); larger or unequal classes go through
+    ``linear_sum_assignment`` per sample.  The classes' costs are added up in
+    class order, so the total does not depend on how they were batched.
 
     Returns the totals, shape (S,), and the number of unmatched objects.
     """
-    import itertools
-
     from scipy.optimize import linear_sum_assignment
 
     S = pa.shape[0]
-    total = np.zeros(S)
     n_unmatched = 0
     singles_a: list[int] = []
     singles_b: list[int] = []
+    terms: list[float | int] = []  # per class in order: an unmatched charge (float) and/or a cost row (int)
+    n_rows = 0
+    by_size: dict[int, list[tuple[np.ndarray, np.ndarray, int]]] = {}
+    general: list[tuple[np.ndarray, np.ndarray, int]] = []
+    empty = np.zeros(0, dtype=int)
     for cls in dict.fromkeys([*ga, *gb]):
-        ia = ga.get(cls, np.zeros(0, dtype=int))
-        ib = gb.get(cls, np.zeros(0, dtype=int))
+        ia = ga.get(cls, empty)
+        ib = gb.get(cls, empty)
         if len(ia) != len(ib) and unmatched_cost is None:
             raise ValidationError(
                 f"class {cls!r} has {len(ia)} objects in a and {len(ib)} in b; "
@@ -98,26 +103,44 @@ def _batched_costs(
         extra = abs(len(ia) - len(ib))
         if extra:
             n_unmatched += extra
-            total += extra * float(unmatched_cost)  # type: ignore[arg-type]
+            terms.append(extra * float(unmatched_cost))  # type: ignore[arg-type]
         if not (len(ia) and len(ib)):
             continue
         if len(ia) == len(ib) == 1:
             singles_a.append(int(ia[0]))
             singles_b.append(int(ib[0]))
             continue
-        d = np.linalg.norm(pa[:, ia, None, :dims] - pb[None, None, ib, :dims], axis=3)  # (S, na, nb)
+        row = n_rows
+        n_rows += 1
+        terms.append(row)
         if len(ia) == len(ib) and len(ia) <= 4:
-            perms = np.array(list(itertools.permutations(range(len(ib)))))  # (P, n)
-            rows = np.arange(len(ia))
-            total += d[:, rows[None, :], perms].sum(axis=2).min(axis=1)
+            by_size.setdefault(len(ia), []).append((ia, ib, row))
         else:
-            for k in range(S):
-                r, c = linear_sum_assignment(d[k])
-                total[k] += float(d[k][r, c].sum())
+            general.append((ia, ib, row))
+    costs = np.empty((n_rows, S))
+    for n, items in by_size.items():
+        IA = np.array([ia for ia, _, _ in items])  # (C, n)
+        IB = np.array([ib for _, ib, _ in items])
+        d = np.linalg.norm(pa[:, IA][:, :, :, None, :dims] - pb[IB][None, :, None, :, :dims], axis=4)  # (S, C, n, n)
+        perms = _PERMUTATIONS[n]
+        rows = np.arange(n)
+        costs[[r for _, _, r in items]] = d[:, :, rows[None, :], perms].sum(axis=3).min(axis=2).T
+    for ia, ib, r in general:
+        d = np.linalg.norm(pa[:, ia, None, :dims] - pb[None, None, ib, :dims], axis=3)  # (S, na, nb)
+        for k in range(S):
+            rr, cc = linear_sum_assignment(d[k])
+            costs[r, k] = float(d[k][rr, cc].sum())
+    total = np.zeros(S)
+    for x in terms:
+        total += x if isinstance(x, float) else costs[x]
     if singles_a:
         sa, sb = np.array(singles_a), np.array(singles_b)
         total += np.linalg.norm(pa[:, sa, :dims] - pb[None, sb, :dims], axis=2).sum(axis=1)
     return total, n_unmatched
+
+
+#: Every matching of n instances, n = 1..4 (rows of column indices), for the enumerated assignments.
+_PERMUTATIONS = {n: np.array(list(itertools.permutations(range(n)))) for n in range(1, 5)}
 
 
 def _pair_costs(

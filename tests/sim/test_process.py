@@ -116,3 +116,24 @@ def test_messages_round_trip_and_refuse_object_arrays_and_truncation():
     bad.write(len(head).to_bytes(8, "little") + head + b"\0" * 8)
     with pytest.raises(FormatError, match="dtype"):
         read_message(io.BytesIO(bad.getvalue()))
+
+
+def test_beliefs_travel_exactly_with_none_fields_and_mixtures():
+    from tmm_prob.belief import BeliefState, GaussianComponent, ObjectBelief
+    from tmm_prob.sim.process import _belief, _belief_parts
+
+    plain = BeliefState([
+        ObjectBelief("a", "mug", np.array([0.1, 0.2, 0.3]), np.eye(3) * 0.01, "missing", 1.25, 3, 0.7),
+        ObjectBelief("b", "cup", np.array([1 / 3, 2.0, 0.0])),
+    ], t=2.5)
+    mixed = BeliefState([ObjectBelief("c", "mug", np.zeros(3), np.eye(3), components=(
+        GaussianComponent(0.25, np.zeros(3), np.eye(3)), GaussianComponent(0.75, np.ones(3), np.eye(3))))])
+    for b in (plain, mixed):
+        meta, arrays = {}, {}
+        _belief_parts("x", b, meta, arrays)
+        buf = io.BytesIO()
+        write_message(buf, meta, arrays)
+        m, a = read_message(io.BytesIO(buf.getvalue()))
+        got = _belief("x", m, a)
+        assert got.to_dict() == b.to_dict() and got.t == b.t
+    assert got["c"].components[1].weight == 0.75

@@ -81,6 +81,17 @@ class EstimatorStats(Counter):
         return sum(v for k, v in self.items() if k.startswith("skipped"))
 
 
+def read_belief(estimator: Any) -> BeliefState:
+    """``estimator``'s current belief for reading at once: the library's own readers (the human pipelines, the
+    per-frame metrics) call this on every sighting and frame.
+
+    An estimator of this package answers with the belief it holds (``_shared_belief()``, no copy); it must be
+    read before the estimator's next update and never changed.  Any other estimator answers with ``belief()``.
+    """
+    shared = getattr(estimator, "_shared_belief", None)
+    return shared() if shared is not None else estimator.belief()
+
+
 @runtime_checkable
 class Estimator(Protocol):
     """A belief estimator over a fixed set of objects."""

@@ -118,6 +118,11 @@ class DeterministicEstimator:
         """The current belief (a copy); every ``cov`` is None."""
         return self._require().copy()
 
+    def _shared_belief(self) -> BeliefState:
+        """:meth:`belief` without the copy, for the package's own readers
+        (:func:`~tmm_prob.estimators.base.read_belief`; read it before the next update, never change it)."""
+        return self._require()
+
     def covariance(self, object_id: str) -> None:
         """Always None: Algorithm 1 carries no uncertainty (raises KeyError for an unknown id)."""
         self._require()[object_id]

@@ -534,6 +534,14 @@ class FactorGraphEstimator:
         self._belief_cache = BeliefState(objs, t=self._t)
         return self._belief_cache.copy()
 
+    def _shared_belief(self) -> BeliefState:
+        """:meth:`belief` without the copy: the cached belief itself, for the package's own readers
+        (:func:`~tmm_prob.estimators.base.read_belief`; read it before the next update, never change it)."""
+        self._require()
+        if self._belief_cache is None:
+            self.belief()
+        return self._belief_cache
+
     def covariance(self, object_id: str) -> np.ndarray:
         """The 3x3 location covariance (m², world frame) of one object (inflated when missing).
 

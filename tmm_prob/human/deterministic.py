@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..belief import BeliefState, ObjectBelief
+from ..estimators.base import read_belief
 from ..estimators.deterministic import DeterministicEstimator
 from ..observation import Observation
 from .inference import SightingPipeline
@@ -68,9 +69,9 @@ class DeterministicHumanBelief(SightingPipeline):
     def belief(self) -> BeliefState:
         """β̂_human of Algorithm 1 (``cov`` None, binary ``p_seen``)."""
         self._require()
-        b = self.estimator.belief()
+        b = read_belief(self.estimator)  # read here; the returned belief has arrays of its own
         return BeliefState(
-            (ObjectBelief(o.id, o.cls, o.mean, None, o.status, o.last_seen, o.n_obs, float(self._seen[k]))
+            (ObjectBelief(o.id, o.cls, o.mean.copy(), None, o.status, o.last_seen, o.n_obs, float(self._seen[k]))
              for k, o in enumerate(b.objects())),
             t=b.t,
         )

@@ -83,7 +83,7 @@ import numpy as np
 
 from ..belief import BeliefState, GaussianComponent, ObjectBelief
 from ..errors import InputTypeError, NotInitializedError, ValidationError
-from ..estimators.base import EstimatorStats, UpdateResult
+from ..estimators.base import EstimatorStats, UpdateResult, read_belief
 from ..observation import Observation, PersonSighting, SensorView
 from ..validation import check_int, check_positive, check_probability
 from ..world.occupancy import OccupancyGrid
@@ -356,7 +356,7 @@ class SightingPipeline:
 
     def _robot_snapshot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """β_robot means (M, 3), covariances (M, 3, 3; zero where none) and the missing mask."""
-        robot = self.robot.belief()
+        robot = read_belief(self.robot)
         pos = robot.positions(self.ids)
         cov = np.nan_to_num(robot.covariances(self.ids), nan=0.0)
         missing = np.array([robot[i].status == "missing" for i in self.ids])
@@ -819,7 +819,7 @@ class HumanBeliefInference(SightingPipeline):
         seen_now = np.asarray(seen_now, dtype=int)
         if eye is not None:
             self._view_off[seen_now] = self._surface_offsets(seen_now, pos, eye)
-        before = self._mode.belief().positions(self.ids)
+        before = read_belief(self._mode).positions(self.ids)
         res = self._mode.update([Observation(self.cls[k], pos[k] + self._view_off[k], np.eye(3) * sp2, 1.0, t_i)
                                  for k in seen_now], t_i)
         for j, (slot_id, kind) in zip(seen_now, res.assignments):
@@ -843,8 +843,8 @@ class HumanBeliefInference(SightingPipeline):
                    ) -> tuple[np.ndarray, np.ndarray]:
         """Where the person would believe object ``j`` after seeing it: the human estimator's estimate
         once it has taken the new place, else ``β_robot``; plus the person's own view uncertainty."""
-        fg = fg or self.estimator.belief()
-        robot = robot or self.robot.belief()
+        fg = fg or read_belief(self.estimator)
+        robot = robot or read_belief(self.robot)
         sp2 = self.params.perception_sigma_m**2
         oid = self.ids[j]
         f, r = fg[oid], robot[oid]
@@ -873,7 +873,7 @@ class HumanBeliefInference(SightingPipeline):
 
     def _current_modes(self) -> tuple[np.ndarray, np.ndarray]:
         """Per physical object: where the person believes it (the human estimator's estimate)."""
-        fg = self.estimator.belief()
+        fg = read_belief(self.estimator)
         sp2 = self.params.perception_sigma_m**2
         return fg.positions(self.ids), fg.covariances(self.ids) + np.eye(3)[None] * sp2
 
@@ -905,9 +905,9 @@ class HumanBeliefInference(SightingPipeline):
         (:meth:`p_seen` is per physical object).
         """
         self._require()
-        mode = self._mode.belief()
-        fg = self.estimator.belief()
-        robot = self.robot.belief()
+        mode = read_belief(self._mode)  # read here, never kept: what is returned is built anew
+        fg = read_belief(self.estimator)
+        robot = read_belief(self.robot)
         ps = self._p_seen_array()
         n = len(self.ids)
         new_mean, new_cov = self._new_places(fg, robot)

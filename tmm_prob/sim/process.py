@@ -9,7 +9,7 @@ process on another core and hands its steps over as they come: the same steps, b
 Wire format (child's standard output, nothing else is written there; no pickle): a sequence of messages,
 each an 8-byte little-endian length, that many bytes of UTF-8 JSON, then the raw bytes of the arrays the JSON
 lists under ``"arrays"`` (``[name, dtype, shape]``, C order).  JSON carries every float as its shortest
-round-trip representation, so nothing is rounded.  Message kinds: ``step``, ``end`` (the relocation events and
+round-trip representation, so nothing is rounded; a belief travels as arrays (NaN where a field is None).  Message kinds: ``step``, ``end`` (the relocation events and
 the simulator's counters) and ``error`` (an exception in the child, raised again in the parent).
 
 The child is ``python -m tmm_prob.sim.process`` with the episode's arguments as one JSON document on its
@@ -31,7 +31,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from ..belief import BeliefState
+from ..belief import BeliefState, ObjectBelief
 from ..errors import FormatError, InputTypeError, TmmProbError, ValidationError
 from ..observation import Frame
 from ..world.geometry import CameraIntrinsics
@@ -120,6 +120,46 @@ def _frame(prefix: str, meta: dict, arrays: dict, camera: CameraIntrinsics, labe
                  person_keypoints=get("person_keypoints"), agent=m["agent"], T_world_cam_true=get("T_world_cam_true"))
 
 
+def _belief_parts(name: str, b: BeliefState, meta: dict, arrays: dict) -> None:
+    """A belief as arrays (NaN where a field is None) and its ids, classes and statuses; a belief with mixture
+    components (none of the simulator's) as its full dict."""
+    objs = b.objects()
+    if any(o.components for o in objs):
+        meta[name] = {"dict": b.to_dict()}
+        return
+    meta[name] = {"t": b.t, "ids": [o.id for o in objs], "cls": [o.cls for o in objs],
+                  "status": [o.status for o in objs]}
+    n = len(objs)
+    cov = np.full((n, 3, 3), np.nan)
+    for k, o in enumerate(objs):
+        if o.cov is not None:
+            cov[k] = o.cov
+    arrays[f"{name}.mean"] = np.array([o.mean for o in objs], dtype=float).reshape(n, 3)
+    arrays[f"{name}.cov"] = cov
+    arrays[f"{name}.last_seen"] = np.array([np.nan if o.last_seen is None else o.last_seen for o in objs], float)
+    arrays[f"{name}.n_obs"] = np.array([o.n_obs for o in objs], dtype=np.int64)
+    arrays[f"{name}.p_seen"] = np.array([np.nan if o.p_seen is None else o.p_seen for o in objs], float)
+
+
+def _belief(name: str, meta: dict, arrays: dict) -> BeliefState:
+    """The parent's side of :func:`_belief_parts` (the values are the child's own, valid by construction)."""
+    m = meta[name]
+    if "dict" in m:
+        return BeliefState.from_dict(m["dict"])
+    mean, cov = arrays[f"{name}.mean"], arrays[f"{name}.cov"]
+    last, n_obs, p_seen = arrays[f"{name}.last_seen"], arrays[f"{name}.n_obs"], arrays[f"{name}.p_seen"]
+    if not (len(m["ids"]) == len(m["cls"]) == len(m["status"]) == len(mean) == len(cov) == len(last)
+            == len(n_obs) == len(p_seen)):
+        raise FormatError(f"simulator stream: the fields of {name} differ in length")
+    objs = []
+    for k, (oid, cls, status) in enumerate(zip(m["ids"], m["cls"], m["status"])):
+        objs.append(ObjectBelief._unchecked(
+            oid, cls, mean[k].copy(), None if np.isnan(cov[k, 0, 0]) else cov[k].copy(), status,
+            None if np.isnan(last[k]) else float(last[k]), int(n_obs[k]),
+            None if np.isnan(p_seen[k]) else float(p_seen[k])))
+    return BeliefState(objs, t=m["t"])
+
+
 class _StepEncoder:
     """Turns the child's steps into messages; a belief is sent only when it is not the previous step's object."""
 
@@ -139,7 +179,10 @@ class _StepEncoder:
             arrays["robot_T_world_cam_localised"] = s.robot_T_world_cam_localised
         for name in ("true_state", "person_belief"):
             b = getattr(s, name)
-            meta[name] = None if self._last.get(name) is b else b.to_dict()
+            if self._last.get(name) is b:
+                meta[name] = None
+            else:
+                _belief_parts(name, b, meta, arrays)
             self._last[name] = b
         for agent in self.agents:
             fr = getattr(s, f"{agent}_frame")
@@ -158,12 +201,11 @@ class _StepDecoder:
     def __call__(self, meta: dict, arrays: dict) -> EpisodeStep:
         beliefs = {}
         for name in ("true_state", "person_belief"):
-            d = meta[name]
-            if d is None:
+            if meta[name] is None:
                 if name not in self._last:
                     raise FormatError(f"simulator stream: the first step has no {name}")
             else:
-                self._last[name] = BeliefState.from_dict(d)
+                self._last[name] = _belief(name, meta, arrays)
             beliefs[name] = self._last[name]
         return EpisodeStep(
             t=meta["t"],
