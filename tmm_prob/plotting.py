@@ -305,14 +305,24 @@ def save_figure(fig: Any, path: str | Path, formats: Sequence[str] = ("png", "pd
     ``tight`` crops to the drawn artists (``bbox_inches="tight"``, a second layout pass per file); by default
     only figures without a constrained layout are cropped, since that layout already fills the canvas.
     """
-    path = Path(path)
-    if tight is None:
-        from matplotlib.layout_engine import ConstrainedLayoutEngine
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
 
-        tight = not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
+    path = Path(path)
+    engine = fig.get_layout_engine()
+    constrained = isinstance(engine, ConstrainedLayoutEngine)
+    if tight is None:
+        tight = not constrained
+    if constrained and len(formats) > 1:
+        # lay the figure out once (figure coordinates, the same for every format), not again for each file
+        engine.execute(fig)
+        fig.set_layout_engine("none")
     out = []
-    for fmt in formats:
-        p = path.with_suffix("." + fmt)
-        fig.savefig(p, dpi=dpi, bbox_inches="tight" if tight else None)
-        out.append(p)
+    try:
+        for fmt in formats:
+            p = path.with_suffix("." + fmt)
+            fig.savefig(p, dpi=dpi, bbox_inches="tight" if tight else None)
+            out.append(p)
+    finally:
+        if constrained and len(formats) > 1:
+            fig.set_layout_engine(engine)
     return out

@@ -37,10 +37,10 @@ from ..observation import Frame
 from ..world.geometry import CameraIntrinsics
 from .agents import RobotPose
 from .episode import EpisodeStep, RelocationEvent
-from .household import Household, parse_household
+from .household import Household, load_household, parse_household
 from .person import PersonBody, PersonPose
 from .render import RenderParams
-from .simulator import EpisodeStream, SimParams
+from .simulator import EpisodeStream, SimParams, _check_args
 
 __all__ = ["ProcessEpisodeStream"]
 
@@ -271,23 +271,34 @@ class ProcessEpisodeStream:
             raise ValidationError(f"agents must be a non-empty subset of {_AGENTS}, got {agents!r}")
         if isinstance(buffer_steps, bool) or not isinstance(buffer_steps, int) or buffer_steps < 1:
             raise ValidationError(f"buffer_steps must be a positive integer, got {buffer_steps!r}")
-        local = EpisodeStream(scenario, seed, household, duration_s, rate_hz, camera, render, params)
-        for name in ("config", "household", "grid", "initial_robot_belief", "initial_person_belief", "tidy_state",
-                     "instance_labels", "n_steps", "camera", "params", "scenario", "render", "rate_hz", "duration_s"):
-            setattr(self, name, getattr(local, name))
-        self.events: list[RelocationEvent] = []
-        self.stats: Counter = Counter()
-        self.agents = agents
-        spec = {"scenario": scenario, "seed": int(seed), "household": local.household.data,
-                "household_source": local.household.source, "duration_s": local.duration_s,
-                "rate_hz": local.rate_hz, "camera": local.camera.to_dict(), "render": local.render,
-                "params": local.params.to_dict(), "agents": list(agents)}
+        # the arguments are checked as EpisodeStream checks them, then the child starts (its start-up is the
+        # longer), then the header is computed here
+        camera = CameraIntrinsics.from_fov(320, 240, 60.0) if camera is None else camera
+        duration = _check_args(scenario, seed, duration_s, rate_hz, camera)
+        params = params or SimParams()
+        if not isinstance(params, SimParams):
+            raise InputTypeError(f"params must be a SimParams, got {type(params).__name__}")
+        hh = load_household(household)
+        spec = {"scenario": scenario, "seed": int(seed), "household": hh.data, "household_source": hh.source,
+                "duration_s": duration, "rate_hz": float(rate_hz), "camera": camera.to_dict(), "render": bool(render),
+                "params": params.to_dict(), "agents": list(agents)}
         self._started = False
         self._queue: queue.Queue = queue.Queue(maxsize=buffer_steps)
         self._stop = threading.Event()
         self._proc = _spawn(spec)
         self._reader = threading.Thread(target=self._read, name="tmm_prob-simulator-reader", daemon=True)
         self._reader.start()
+        try:
+            local = EpisodeStream(scenario, seed, hh, duration, rate_hz, camera, render, params)
+        except BaseException:
+            self.close()
+            raise
+        for name in ("config", "household", "grid", "initial_robot_belief", "initial_person_belief", "tidy_state",
+                     "instance_labels", "n_steps", "camera", "params", "scenario", "render", "rate_hz", "duration_s"):
+            setattr(self, name, getattr(local, name))
+        self.events: list[RelocationEvent] = []
+        self.stats: Counter = Counter()
+        self.agents = agents
 
     def _put(self, item: Any) -> None:
         while not self._stop.is_set():
