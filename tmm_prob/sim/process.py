@@ -421,8 +421,9 @@ def main() -> int:
             traceback.print_exc()
             write_message(out, {"kind": "error", "type": type(exc).__name__, "message": str(exc)})
         out.flush()
-    except BrokenPipeError:  # the parent stopped reading: nothing to report to
-        return 1
+    except (BrokenPipeError, KeyboardInterrupt) as exc:  # the parent stopped reading, or Ctrl-C: say nothing
+        os.dup2(os.open(os.devnull, os.O_WRONLY), out.fileno())  # the flush at exit goes nowhere
+        return 130 if isinstance(exc, KeyboardInterrupt) else 1
     return 0
 
 
