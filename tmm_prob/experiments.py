@@ -60,6 +60,7 @@ __all__ = [
     "run_comparison",
     "run_variants",
     "default_render_threads",
+    "default_sim_process",
     "load_result",
     "RESULT_FORMAT_VERSION",
     "ablation_variants",

@@ -2,26 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from ..conftest import load_script
 
 
 @pytest.mark.slow
 def test_bench_human_scale_quick(tmp_path):
-    mod = _load("bench_human_scale")
+    mod = load_script("benchmarks/bench_human_scale.py")
     out = tmp_path / "bench_human_scale.json"
     assert mod.main(["--quick", "--out", str(out)]) == 0
     r = json.loads(out.read_text())
@@ -31,12 +22,12 @@ def test_bench_human_scale_quick(tmp_path):
         assert row["prob_median_ms"] > 0 and row["det_median_ms"] > 0
         assert row["ratio"] == pytest.approx(row["prob_median_ms"] / row["det_median_ms"])
     assert r["meets_target"] is None  # no 1,000-object row in quick mode
-    table = _load("run_all").table({"human_scale": r})
+    table = load_script("benchmarks/run_all.py").table({"human_scale": r})
     assert "200 objects" in table and "bench_human_scale.py" in table
 
 
 def test_extra_objects_are_seeded_on_free_cells_with_catalogue_classes():
-    mod = _load("bench_human_scale")
+    mod = load_script("benchmarks/bench_human_scale.py")
     from tmm_prob.sim import iter_episode
 
     stream = iter_episode("ParentsAreOut", 0, duration_s=0.1)

@@ -2,31 +2,22 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from ..conftest import load_script
 
 
 def test_bench_learned_quick(tmp_path, tiny_learned_models):
     out = tmp_path / "bench_learned.json"
     # the session's tiny models (as --quick would build) and the CPU only, to keep the suite quick
-    assert _load("bench_learned").main(["--quick", "--model-dir", str(tiny_learned_models), "--device", "cpu",
-                                        "--out", str(out)]) == 0
+    bench = load_script("benchmarks/bench_learned.py")
+    assert bench.main(["--quick", "--model-dir", str(tiny_learned_models), "--device", "cpu", "--out", str(out)]) == 0
     r = json.loads(out.read_text())
     assert r["quick"] is True and r["n_frames"] == 2 and list(r["devices"]) == ["cpu"]
     cpu = r["devices"]["cpu"]
     assert cpu["device"] == "cpu" and cpu["n_timed_frames"] == 2
     assert cpu["median_ms"]["detector"] > 0 and cpu["median_ms"]["perceive"] > 0 and cpu["frames_per_s"] > 0
     assert all(n > 0 for n in cpu["parameters"].values()) and cpu["stats"]["frames"] == 3  # one warm-up frame
-    rows = _load("run_all").table({"learned": r}).splitlines()
+    rows = load_script("benchmarks/run_all.py").table({"learned": r}).splitlines()
     assert len(rows) == 3 and "learned perception (OWLv2 + SAM2 + ViTPose" in rows[2] and "frames/s" in rows[2]
-    assert _load("run_all").table({"learned": {"skipped": "torch is not installed"}}).count("\n") == 1
+    assert load_script("benchmarks/run_all.py").table({"learned": {"skipped": "torch is not installed"}}).count("\n") == 1

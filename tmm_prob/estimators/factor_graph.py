@@ -521,9 +521,14 @@ class FactorGraphEstimator:
         Only landmarks of the current window whose marginal is stale are queried, and the
         result is cached until the next ``update``: repeated calls between frames cost a copy.
         """
+        return self._shared_belief().copy()
+
+    def _shared_belief(self) -> BeliefState:
+        """:meth:`belief` without the copy: the cached belief itself, for the package's own readers
+        (:func:`~tmm_prob.estimators.base.read_belief`; read it before the next update, never change it)."""
         self._require()
         if self._belief_cache is not None:  # nothing changed since the last call
-            return self._belief_cache.copy()
+            return self._belief_cache
         self._refresh(list(self._window.landmarks))
         means, covs = self._object_gaussians()
         # the estimator's own Gaussians are valid by construction (finite, symmetrised marginals): built unchecked
@@ -532,14 +537,6 @@ class FactorGraphEstimator:
                                         None if np.isnan(last) else float(last), int(n))
                 for k, (oid, last, n) in enumerate(zip(self._ids, self._last_seen, self._n_obs))]
         self._belief_cache = BeliefState(objs, t=self._t)
-        return self._belief_cache.copy()
-
-    def _shared_belief(self) -> BeliefState:
-        """:meth:`belief` without the copy: the cached belief itself, for the package's own readers
-        (:func:`~tmm_prob.estimators.base.read_belief`; read it before the next update, never change it)."""
-        self._require()
-        if self._belief_cache is None:
-            self.belief()
         return self._belief_cache
 
     def covariance(self, object_id: str) -> np.ndarray:

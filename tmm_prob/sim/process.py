@@ -20,9 +20,11 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import struct
 import subprocess
 import sys
+import threading
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import fields
@@ -37,10 +39,10 @@ from ..observation import Frame
 from ..world.geometry import CameraIntrinsics
 from .agents import RobotPose
 from .episode import EpisodeStep, RelocationEvent
-from .household import Household, load_household, parse_household
+from .household import Household, parse_household
 from .person import PersonBody, PersonPose
 from .render import RenderParams
-from .simulator import EpisodeStream, SimParams, _check_args
+from .simulator import EpisodeStream, SimParams, checked_stream_args
 
 __all__ = ["ProcessEpisodeStream"]
 
@@ -263,9 +265,6 @@ class ProcessEpisodeStream:
                  duration_s: float | None = None, rate_hz: float = 10.0, camera: CameraIntrinsics | None = None,
                  render: bool = True, params: SimParams | None = None, agents: tuple[str, ...] = _AGENTS,
                  buffer_steps: int = 32) -> None:
-        import queue
-        import threading
-
         agents = tuple(agents)
         if not agents or not set(agents) <= set(_AGENTS):
             raise ValidationError(f"agents must be a non-empty subset of {_AGENTS}, got {agents!r}")
@@ -273,12 +272,8 @@ class ProcessEpisodeStream:
             raise ValidationError(f"buffer_steps must be a positive integer, got {buffer_steps!r}")
         # the arguments are checked as EpisodeStream checks them, then the child starts (its start-up is the
         # longer), then the header is computed here
-        camera = CameraIntrinsics.from_fov(320, 240, 60.0) if camera is None else camera
-        duration = _check_args(scenario, seed, duration_s, rate_hz, camera)
-        params = params or SimParams()
-        if not isinstance(params, SimParams):
-            raise InputTypeError(f"params must be a SimParams, got {type(params).__name__}")
-        hh = load_household(household)
+        camera, duration, params, hh = checked_stream_args(scenario, seed, household, duration_s, rate_hz, camera,
+                                                           params)
         spec = {"scenario": scenario, "seed": int(seed), "household": hh.data, "household_source": hh.source,
                 "duration_s": duration, "rate_hz": float(rate_hz), "camera": camera.to_dict(), "render": bool(render),
                 "params": params.to_dict(), "agents": list(agents)}
@@ -305,7 +300,7 @@ class ProcessEpisodeStream:
             try:
                 self._queue.put(item, timeout=0.1)
                 return
-            except Exception:  # queue.Full: look at the stop flag again
+            except queue.Full:  # look at the stop flag again
                 continue
 
     def _read(self) -> None:

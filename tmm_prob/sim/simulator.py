@@ -141,6 +141,18 @@ class SimParams:
         return d
 
 
+def checked_stream_args(scenario: str, seed: int, household: str | Household, duration_s: float | None,
+                        rate_hz: float, camera: CameraIntrinsics | None, params: SimParams | None
+                        ) -> tuple[CameraIntrinsics, float, SimParams, Household]:
+    """An episode stream's arguments checked, defaults filled: ``(camera, duration_s, params, household)``."""
+    camera = CameraIntrinsics.from_fov(320, 240, 60.0) if camera is None else camera
+    duration_s = _check_args(scenario, seed, duration_s, rate_hz, camera)
+    params = params or SimParams()
+    if not isinstance(params, SimParams):
+        raise InputTypeError(f"params must be a SimParams, got {type(params).__name__}")
+    return camera, duration_s, params, load_household(household)
+
+
 def _check_args(scenario: str, seed: int, duration_s: float | None, rate_hz: float, camera: CameraIntrinsics) -> float:
     if scenario not in SCENARIOS:
         raise ValidationError(f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}")
@@ -176,12 +188,8 @@ class EpisodeStream:
     def __init__(self, scenario: str, seed: int, household: str | Household = "default", duration_s: float | None = None,
                  rate_hz: float = 10.0, camera: CameraIntrinsics | None = None, render: bool = True,
                  params: SimParams | None = None) -> None:
-        camera = CameraIntrinsics.from_fov(320, 240, 60.0) if camera is None else camera
-        duration_s = _check_args(scenario, seed, duration_s, rate_hz, camera)
-        params = params or SimParams()
-        if not isinstance(params, SimParams):
-            raise InputTypeError(f"params must be a SimParams, got {type(params).__name__}")
-        hh = load_household(household)
+        camera, duration_s, params, hh = checked_stream_args(scenario, seed, household, duration_s, rate_hz, camera,
+                                                             params)
         self.household = hh
         self.params = params
         self.camera = camera
